@@ -1,0 +1,51 @@
+# rmdb-runtime default configuration: mock hardware, the shipped robot description and
+# gestures. Relative paths are relative to this file. Every key is validated at start-up;
+# a bad value is reported with this file's name and the key's line.
+robot:
+  description: database/robot.yaml
+
+clock: real                   # real | virtual (tests and fast demos)
+
+executor:
+  rate_hz: 30                 # setpoint rate to the robot (thesis 5.2)
+  blend_frames: 10            # m of the Motion Graph blend, eq. 3.11-3.12, on interrupt
+  handback_s: 0.5             # a layer that lets go of a DOF hands it back over this time
+  shutdown_ease_s: 2.0        # minimum time to ease to neutral on SIGTERM/SIGINT
+  interruptible: true         # false: a new gesture waits for the current one (thesis "UI")
+  layers: [gaze, gesture, face]   # low to high priority where masks overlap
+  stats_window_ticks: 9000    # per-tick lateness/computation kept for percentiles (5 min)
+  clamp_log_interval_s: 5.0   # clamps are counted always, logged at most this often
+
+driver:
+  name: mock                  # mock | can | serial
+  mock:
+    time_constant_s: 0.12     # pneumatic lag of each channel
+    damping_ratio: 0.9
+    rate_limit_scale: 1.2     # valve flow limit, times the description's velocity limit
+    substep_s: 0.002          # physics integration step
+    record_frames: 18000      # commanded/measured frames kept in memory (10 min at 30 Hz)
+    record_path: null         # npz written atomically at close, when set
+  can:
+    interface: socketcan      # any python-can interface: socketcan, pcan, kvaser, virtual...
+    channel: can0
+    bitrate: 1000000
+    channel_map: drivers/channel_map.yaml
+    reconnect_initial_s: 0.1
+    reconnect_max_s: 5.0
+  serial:
+    url: /dev/ttyUSB0         # any pyserial URL: /dev/ttyUSB0, loop://, socket://host:port
+    baudrate: 115200
+    write_timeout_s: 0.02
+    channel_map: drivers/channel_map.yaml
+    reconnect_initial_s: 0.1
+    reconnect_max_s: 5.0
+
+control:
+  socket_path: ~/.cache/rmdb/control.sock   # Unix socket, mode 0600
+  max_line_bytes: 65536       # longer request lines are rejected with an error reply
+
+gestures:
+  directory: database/gestures
+
+logging:
+  level: INFO

@@ -1,0 +1,42 @@
+"""Hardware abstraction: one small protocol (`base.Driver`), one module per backend.
+
+Backends are picked by name from config (`driver.name`), like python-can's interfaces:
+
+    mock     mock.py         a simulation of the pneumatic robot (lag, rate limits, saturation)
+    can      canbus.py       python-can, any interface it supports
+    serial   serial_port.py  pyserial, any URL it supports (/dev/ttyUSB0, loop://, socket://)
+
+The channel map (`channel_map.yaml`) holds the calibration between joint units and actuator
+values and the wire layout of each bus.
+"""
+
+from __future__ import annotations
+
+import importlib
+from pathlib import Path
+
+from .base import Driver, Health
+
+BACKENDS = {
+    "mock": ("drivers.mock", "MockDriver"),
+    "can": ("drivers.canbus", "CanDriver"),
+    "serial": ("drivers.serial_port", "SerialDriver"),
+}
+
+DEFAULT_CHANNEL_MAP = Path(__file__).resolve().parent / "channel_map.yaml"
+
+
+def driver_class(name: str) -> type[Driver]:
+    try:
+        module, cls = BACKENDS[name]
+    except KeyError:
+        raise ValueError(f"unknown driver {name!r}; choose one of {sorted(BACKENDS)}") from None
+    return getattr(importlib.import_module(module), cls)
+
+
+def make_driver(name: str, robot, options: dict | None = None, clock=None) -> Driver:
+    """Build the backend `name` for `robot` with its options block from config."""
+    return driver_class(name)(robot, dict(options or {}), clock=clock)
+
+
+__all__ = ["BACKENDS", "DEFAULT_CHANNEL_MAP", "Driver", "Health", "driver_class", "make_driver"]

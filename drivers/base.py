@@ -1,0 +1,208 @@
+"""The driver protocol every backend implements (python-can's BusABC is the model).
+
+    open()            connect; a backend that cannot connect raises DriverError
+    close()           disconnect; idempotent
+    write(frame)      send one 42-channel setpoint frame (joint units); returns True if sent
+    read()            latest measured 42-channel state, or None when the hardware reports none
+    safe_stop(frame)  hold the robot at `frame` (the controller's own hold where it has one)
+    health()          a Health snapshot
+
+Every frame is clamped to the description's position limits here as well as in the executor:
+no driver ever puts an out-of-limit value on a wire. Backends over real I/O share
+`ReconnectingDriver`: a failing port or bus is reported in health, frames during the outage
+are dropped (a stale setpoint must never be replayed), and the connection is retried with
+exponential backoff.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from abc import ABC, abstractmethod
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from rmdb_runtime.errors import DriverError
+
+log = logging.getLogger("rmdb.driver")
+
+
+@dataclass
+class Health:
+    backend: str
+    state: str = "closed"  # closed | ok | fault
+    frames_written: int = 0
+    frames_dropped: int = 0
+    frames_clamped: int = 0
+    errors: int = 0
+    reconnects: int = 0
+    last_error: str | None = None
+    since_s: float = 0.0  # monotonic time of the last state change
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+class Driver(ABC):
+    """Base of all backends. Subclasses implement _open, _close, _write, and optionally _read."""
+
+    backend = "abstract"
+
+    def __init__(self, robot, options: dict, clock=None):
+        self.robot = robot
+        self.options = options
+        self.clock = clock
+        self._lower = robot.lower
+        self._upper = robot.upper
+        self._health = Health(self.backend, since_s=time.monotonic())
+
+    # ---- public protocol ---------------------------------------------------------------------
+    def open(self) -> None:
+        self._open()
+        self._set_state("ok")
+
+    def close(self) -> None:
+        if self._health.state != "closed":
+            try:
+                self._close()
+            finally:
+                self._set_state("closed")
+
+    def write(self, frame: np.ndarray) -> bool:
+        frame = self._clamp(frame)
+        if self._health.state == "closed":
+            raise DriverError(f"{self.backend} driver: write on a closed driver")
+        sent = self._write(frame)
+        if sent:
+            self._health.frames_written += 1
+        else:
+            self._health.frames_dropped += 1
+        return sent
+
+    def read(self) -> np.ndarray | None:
+        return None
+
+    def safe_stop(self, frame: np.ndarray) -> None:
+        """Hold at `frame`. The default streams it once more; buses with a hold command use it."""
+        if self._health.state != "closed":
+            self.write(frame)
+
+    def health(self) -> Health:
+        return Health(**asdict(self._health))
+
+    @property
+    def state(self) -> str:
+        """closed | ok | fault, without copying the whole Health (read every tick)."""
+        return self._health.state
+
+    def __enter__(self):
+        self.open()
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    # ---- for subclasses ----------------------------------------------------------------------
+    @abstractmethod
+    def _open(self) -> None: ...
+
+    @abstractmethod
+    def _close(self) -> None: ...
+
+    @abstractmethod
+    def _write(self, frame: np.ndarray) -> bool:
+        """Send one clamped frame; False when it was dropped (backend down)."""
+
+    def _clamp(self, frame: np.ndarray) -> np.ndarray:
+        frame = np.asarray(frame, dtype=float)
+        if frame.shape != self._lower.shape:
+            raise DriverError(f"{self.backend} driver: frame has shape {frame.shape}, "
+                              f"expected ({self._lower.size},)")
+        if not np.all(np.isfinite(frame)):
+            raise DriverError(f"{self.backend} driver: frame contains NaN or inf")
+        clamped = np.clip(frame, self._lower, self._upper)
+        if not np.array_equal(clamped, frame):
+            self._health.frames_clamped += 1
+        return clamped
+
+    def _set_state(self, state: str, error: str | None = None) -> None:
+        if error is not None:
+            self._health.last_error = error
+            self._health.errors += 1
+        if state != self._health.state:
+            self._health.state = state
+            self._health.since_s = time.monotonic()
+
+
+class ReconnectingDriver(Driver):
+    """A driver over real I/O that survives the port or bus going away.
+
+    Options: reconnect_initial_s (first retry delay), reconnect_max_s (backoff ceiling).
+    """
+
+    def __init__(self, robot, options: dict, clock=None):
+        super().__init__(robot, options, clock)
+        self._backoff_initial_s = float(options.get("reconnect_initial_s", 0.1))
+        self._backoff_max_s = float(options.get("reconnect_max_s", 5.0))
+        self._backoff_s = self._backoff_initial_s
+        self._next_attempt_s = 0.0
+        self._connected = False
+
+    @abstractmethod
+    def _connect(self) -> None:
+        """Open the underlying port or bus; raise on failure."""
+
+    @abstractmethod
+    def _disconnect(self) -> None:
+        """Release the underlying port or bus; must not raise."""
+
+    @abstractmethod
+    def _send(self, frame: np.ndarray) -> None:
+        """Put one clamped frame on the wire; raise on I/O failure."""
+
+    def _open(self) -> None:
+        try:
+            self._connect()
+        except Exception as exc:  # noqa: BLE001 - any backend failure is a DriverError
+            raise DriverError(f"{self.backend} driver: cannot open: {exc}") from exc
+        self._connected = True
+
+    def _close(self) -> None:
+        if self._connected:
+            self._disconnect()
+        self._connected = False
+
+    def _write(self, frame: np.ndarray) -> bool:
+        if not self._connected and not self._try_reconnect():
+            return False
+        try:
+            self._send(frame)
+        except Exception as exc:  # noqa: BLE001 - report, drop, retry later
+            self._fault(exc)
+            return False
+        return True
+
+    def _fault(self, exc: Exception) -> None:
+        log.warning("%s driver: I/O failed (%s); retrying in %.2f s", self.backend, exc,
+                    self._backoff_s)
+        self._set_state("fault", f"{type(exc).__name__}: {exc}")
+        self._disconnect()
+        self._connected = False
+        self._next_attempt_s = time.monotonic() + self._backoff_s
+        self._backoff_s = min(self._backoff_s * 2.0, self._backoff_max_s)
+
+    def _try_reconnect(self) -> bool:
+        if time.monotonic() < self._next_attempt_s:
+            return False
+        try:
+            self._connect()
+        except Exception as exc:  # noqa: BLE001
+            self._fault(exc)
+            return False
+        self._connected = True
+        self._health.reconnects += 1
+        self._backoff_s = self._backoff_initial_s
+        self._set_state("ok")
+        log.info("%s driver: reconnected", self.backend)
+        return True

@@ -1,0 +1,87 @@
+"""The CAN backend, over python-can (any interface it supports: socketcan, pcan, kvaser,
+slcan, virtual, ...). Frame layout: see channel_map.yaml; in short, per 42-channel frame,
+six setpoint frames of up to eight 8-bit valve values at setpoint_base_id + k, then a SYNC
+frame at sync_id carrying a sequence byte, on which the controller latches all channels at
+once. Options (config `driver.can`): interface, channel, bitrate, channel_map,
+reconnect_initial_s, reconnect_max_s.
+"""
+
+from __future__ import annotations
+
+import can
+import numpy as np
+
+from . import DEFAULT_CHANNEL_MAP
+from .base import ReconnectingDriver
+from .calibration import load_channel_map
+
+
+def setpoint_messages(raw: np.ndarray, layout: dict, seq: int) -> list[can.Message]:
+    """The CAN messages carrying one frame of raw values (wire order), SYNC last."""
+    per = int(layout.get("channels_per_frame", 8))
+    base = int(layout["setpoint_base_id"])
+    msgs = [can.Message(arbitration_id=base + k, is_extended_id=False,
+                        data=bytes(raw[k * per:(k + 1) * per]))
+            for k in range((raw.size + per - 1) // per)]
+    msgs.append(can.Message(arbitration_id=int(layout["sync_id"]), is_extended_id=False,
+                            data=bytes([seq & 0xFF])))
+    return msgs
+
+
+class CanDriver(ReconnectingDriver):
+    backend = "can"
+
+    def __init__(self, robot, options: dict, clock=None):
+        super().__init__(robot, options, clock)
+        self.map = load_channel_map(options.get("channel_map") or DEFAULT_CHANNEL_MAP, robot)
+        self.layout = self.map.can
+        self.bus_kwargs = {k: options[k] for k in ("interface", "channel", "bitrate")
+                           if options.get(k) is not None}
+        self.bus_kwargs.setdefault("interface", "virtual")
+        self.bus: can.BusABC | None = None
+        self._seq = 0
+        self._feedback = np.full(self.map.n_channels, np.nan)
+
+    def _connect(self) -> None:
+        self.bus = can.Bus(**self.bus_kwargs)
+
+    def _disconnect(self) -> None:
+        if self.bus is not None:
+            try:
+                self.bus.shutdown()
+            except Exception:  # noqa: BLE001 - the bus is already gone
+                pass
+            self.bus = None
+
+    def _send(self, frame: np.ndarray) -> None:
+        for msg in setpoint_messages(self.map.to_raw(frame), self.layout, self._seq):
+            self.bus.send(msg, timeout=0.01)
+        self._seq = (self._seq + 1) & 0xFF
+
+    def safe_stop(self, frame: np.ndarray) -> None:
+        self.write(frame)
+        if self._connected:
+            try:
+                self.bus.send(can.Message(arbitration_id=int(self.layout["hold_id"]),
+                                          is_extended_id=False, data=b"\x01"), timeout=0.01)
+            except Exception as exc:  # noqa: BLE001
+                self._fault(exc)
+
+    def read(self) -> np.ndarray | None:
+        """Drain pending feedback frames; the latest measured frame once every group arrived."""
+        if not self._connected:
+            return None
+        per = int(self.layout.get("channels_per_frame", 8))
+        base = int(self.layout["feedback_base_id"])
+        try:
+            while (msg := self.bus.recv(timeout=0)) is not None:
+                k = msg.arbitration_id - base
+                if 0 <= k * per < self.map.n_channels:
+                    vals = np.frombuffer(bytes(msg.data), dtype=np.uint8)
+                    self._feedback[k * per:k * per + vals.size] = vals[:self.map.n_channels - k * per]
+        except Exception as exc:  # noqa: BLE001
+            self._fault(exc)
+            return None
+        if np.isnan(self._feedback).any():
+            return None
+        return self.map.from_raw(self._feedback)

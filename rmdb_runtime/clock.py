@@ -1,0 +1,116 @@
+"""The one source of time: a real monotonic clock, or a virtual clock for tests and demos.
+
+Everything that waits (executor ticks, the mock robot's physics, scripted scenarios) asks a
+`Clock`, so a test can run ten minutes of motion in about a second, deterministically.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import heapq
+import itertools
+import time
+from abc import ABC, abstractmethod
+
+
+class Clock(ABC):
+    @abstractmethod
+    def now(self) -> float:
+        """Seconds on this clock's time line (monotonic)."""
+
+    @abstractmethod
+    async def sleep_until(self, deadline: float) -> None:
+        """Return at (never before) `deadline` on this clock."""
+
+    async def sleep(self, seconds: float) -> None:
+        await self.sleep_until(self.now() + seconds)
+
+
+class MonotonicClock(Clock):
+    """Wall time from time.monotonic(), the same time line as asyncio's loop.time()."""
+
+    def now(self) -> float:
+        return time.monotonic()
+
+    async def sleep_until(self, deadline: float) -> None:
+        delay = deadline - time.monotonic()
+        await asyncio.sleep(delay if delay > 0 else 0)
+        # asyncio may wake a hair early (its clock resolution); never return before deadline.
+        while time.monotonic() < deadline:
+            await asyncio.sleep(0)
+
+
+class VirtualClock(Clock):
+    """Simulated time that only moves when told to (`advance`) or when everyone sleeps (`run`).
+
+    Sleepers are woken in deadline order, ties in the order they went to sleep; after each
+    wake-up the loop is given `settle_yields` turns so the woken task reaches its next await
+    before time moves on. Nothing depends on wall time, so runs are deterministic.
+    """
+
+    def __init__(self, start: float = 0.0, settle_yields: int = 4):
+        self._now = float(start)
+        self._sleepers: list[tuple[float, int, asyncio.Future]] = []
+        self._seq = itertools.count()
+        self._settle_yields = settle_yields
+        self._wakeup: asyncio.Event | None = None
+
+    def now(self) -> float:
+        return self._now
+
+    async def sleep_until(self, deadline: float) -> None:
+        if deadline <= self._now:
+            await asyncio.sleep(0)
+            return
+        fut = asyncio.get_running_loop().create_future()
+        heapq.heappush(self._sleepers, (deadline, next(self._seq), fut))
+        if self._wakeup is not None:
+            self._wakeup.set()
+        await fut
+
+    async def _settle(self) -> None:
+        for _ in range(self._settle_yields):
+            await asyncio.sleep(0)
+
+    def _wake_next(self) -> None:
+        deadline, _, fut = heapq.heappop(self._sleepers)
+        self._now = max(self._now, deadline)
+        if not fut.done():
+            fut.set_result(None)
+
+    async def advance(self, seconds: float) -> None:
+        """Move time forward by `seconds`, waking every sleeper due on the way, in order."""
+        target = self._now + seconds
+        await self._settle()
+        while self._sleepers and self._sleepers[0][0] <= target:
+            self._wake_next()
+            await self._settle()
+        self._now = max(self._now, target)
+        await self._settle()
+
+    async def run(self, speed: float | None = None) -> None:
+        """Drive time forever: jump to the next deadline whenever the loop has settled.
+
+        With `speed` set, each jump also waits (jump / speed) seconds of wall time, so a demo
+        can run at, say, 4x real time; with None it runs as fast as the CPU allows.
+        """
+        self._wakeup = asyncio.Event()
+        while True:
+            await self._settle()
+            if not self._sleepers:
+                self._wakeup.clear()
+                await self._wakeup.wait()
+                continue
+            if speed:
+                gap = self._sleepers[0][0] - self._now
+                if gap > 0:
+                    await asyncio.sleep(gap / speed)
+            self._wake_next()
+
+
+def make_clock(kind: str) -> Clock:
+    if kind in ("real", "monotonic"):
+        return MonotonicClock()
+    if kind == "virtual":
+        return VirtualClock()
+    raise ValueError(f"unknown clock {kind!r} (expected 'real' or 'virtual')")

@@ -1,0 +1,242 @@
+"""Typed configuration, validated in one place; every error names the file, key and line.
+
+Unknown keys are errors too (a misspelt `rat_hz` silently ignored is how robots misbehave).
+Relative paths are resolved against the directory of the config file.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from .errors import ConfigError
+from .executor import LAYER_PARTS, ExecutorConfig
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_CONFIG = REPO_ROOT / "config.yaml"
+
+DRIVERS = ("mock", "can", "serial")
+LOG_LEVELS = ("DEBUG", "INFO", "WARNING", "ERROR")
+
+# key -> (type, default, check) per section; a check returns an error message or None
+_positive = (lambda v: None if v > 0 else "must be positive")
+_non_negative = (lambda v: None if v >= 0 else "must not be negative")
+
+EXECUTOR_SCHEMA = {
+    "rate_hz": (float, 30.0, _positive),
+    "blend_frames": (int, 10, _non_negative),
+    "handback_s": (float, 0.5, _positive),
+    "shutdown_ease_s": (float, 2.0, _non_negative),
+    "interruptible": (bool, True, None),
+    "layers": (list, ["gaze", "gesture", "face"],
+               lambda v: None if v and all(x in LAYER_PARTS for x in v) and len(set(v)) == len(v)
+               else f"must list distinct layers from {sorted(LAYER_PARTS)}"),
+    "stats_window_ticks": (int, 9000, _positive),
+    "clamp_log_interval_s": (float, 5.0, _non_negative),
+}
+MOCK_SCHEMA = {
+    "time_constant_s": (float, 0.12, _positive),
+    "damping_ratio": (float, 0.9, _positive),
+    "rate_limit_scale": (float, 1.2, _positive),
+    "substep_s": (float, 0.002, _positive),
+    "record_frames": (int, 18000, _positive),
+    "record_path": (str, None, None),
+}
+_RECONNECT = {
+    "reconnect_initial_s": (float, 0.1, _positive),
+    "reconnect_max_s": (float, 5.0, _positive),
+    "channel_map": (str, "drivers/channel_map.yaml", None),
+}
+CAN_SCHEMA = {
+    "interface": (str, "socketcan", None),
+    "channel": (str, "can0", None),
+    "bitrate": (int, 1000000, _positive),
+    **_RECONNECT,
+}
+SERIAL_SCHEMA = {
+    "url": (str, "/dev/ttyUSB0", None),
+    "baudrate": (int, 115200, _positive),
+    "write_timeout_s": (float, 0.02, _positive),
+    **_RECONNECT,
+}
+CONTROL_SCHEMA = {
+    "socket_path": (str, "~/.cache/rmdb/control.sock", None),
+    "max_line_bytes": (int, 65536, lambda v: None if v >= 1024 else "must be at least 1024"),
+}
+
+
+@dataclass
+class ControlConfig:
+    socket_path: Path
+    max_line_bytes: int = 65536
+
+
+@dataclass
+class Config:
+    path: Path
+    robot_description: Path
+    clock: str
+    executor: ExecutorConfig
+    driver_name: str
+    driver_options: dict[str, dict]
+    control: ControlConfig
+    gestures_directory: Path
+    log_level: str = "INFO"
+    raw: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def driver(self) -> dict:
+        """Options of the selected driver."""
+        return self.driver_options[self.driver_name]
+
+
+def _key_lines(text: str) -> dict[tuple[str, ...], int]:
+    """1-based line of every mapping key, by its path (for error messages)."""
+    lines: dict[tuple[str, ...], int] = {}
+
+    def walk(node, path):
+        if isinstance(node, yaml.MappingNode):
+            for k, v in node.value:
+                key = path + (str(k.value),)
+                lines[key] = k.start_mark.line + 1
+                walk(v, key)
+
+    try:
+        walk(yaml.compose(text), ())
+    except yaml.YAMLError:
+        pass
+    return lines
+
+
+class _Validator:
+    def __init__(self, path: Path, text: str):
+        self.path = path
+        self.lines = _key_lines(text)
+
+    def error(self, keys: tuple[str, ...], msg: str) -> ConfigError:
+        line = None
+        for n in range(len(keys), 0, -1):
+            line = self.lines.get(keys[:n])
+            if line:
+                break
+        where = f"{self.path}:{line}" if line else str(self.path)
+        return ConfigError(f"{where}: key '{'.'.join(keys)}': {msg}")
+
+    def section(self, doc: dict, keys: tuple[str, ...], schema: dict) -> dict:
+        block = doc.get(keys[-1]) if keys else doc
+        if block is None:
+            block = {}
+        if not isinstance(block, dict):
+            raise self.error(keys, f"expected a mapping, got {type(block).__name__}")
+        for k in block:
+            if k not in schema:
+                raise self.error(keys + (str(k),), f"unknown key (known: {', '.join(schema)})")
+        out = {}
+        for k, (typ, default, check) in schema.items():
+            v = block.get(k, default)
+            out[k] = self.value(keys + (k,), v, typ, check)
+        return out
+
+    def value(self, keys, v, typ, check):
+        if v is None:
+            return None
+        if typ is bool:
+            if not isinstance(v, bool):
+                raise self.error(keys, f"expected true or false, got {v!r}")
+        elif typ is int:
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise self.error(keys, f"expected an integer, got {v!r}")
+        elif typ is float:
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                raise self.error(keys, f"expected a number, got {v!r}")
+            v = float(v)
+            if v != v or v in (float("inf"), float("-inf")):
+                raise self.error(keys, f"expected a finite number, got {v!r}")
+        elif typ is str:
+            if not isinstance(v, (str, int, float)) or isinstance(v, bool):
+                raise self.error(keys, f"expected a string, got {v!r}")
+            v = str(v)
+        elif typ is list:
+            if not isinstance(v, list):
+                raise self.error(keys, f"expected a list, got {v!r}")
+        if check is not None and (msg := check(v)):
+            raise self.error(keys, f"{msg} (got {v!r})")
+        return v
+
+
+def _resolve(base: Path, p: str | None) -> Path | None:
+    if p is None:
+        return None
+    p = Path(os.path.expandvars(os.path.expanduser(p)))
+    return p if p.is_absolute() else (base / p).resolve()
+
+
+def load_config(path: str | os.PathLike | None = None, driver: str | None = None) -> Config:
+    """Load and validate a config file (default: the shipped config.yaml)."""
+    path = Path(path) if path is not None else DEFAULT_CONFIG
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read config: {exc.strerror or exc}") from None
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f"{path}:{mark.line + 1}" if mark else str(path)
+        raise ConfigError(f"{where}: not valid YAML: {getattr(exc, 'problem', exc)}") from None
+    if doc is None:
+        doc = {}
+    if not isinstance(doc, dict):
+        raise ConfigError(f"{path}: expected a mapping at the top level")
+    v = _Validator(path, text)
+    known = {"robot", "clock", "executor", "driver", "control", "gestures", "logging"}
+    for k in doc:
+        if k not in known:
+            raise v.error((str(k),), f"unknown section (known: {', '.join(sorted(known))})")
+    base = path.resolve().parent
+
+    robot = v.section(doc, ("robot",), {"description": (str, "database/robot.yaml", None)})
+    clock = v.value(("clock",), doc.get("clock", "real"), str,
+                    lambda x: None if x in ("real", "virtual") else "must be 'real' or 'virtual'")
+    ex = v.section(doc, ("executor",), EXECUTOR_SCHEMA)
+    ex["layers"] = tuple(ex["layers"])
+
+    drv = doc.get("driver") or {}
+    if not isinstance(drv, dict):
+        raise v.error(("driver",), "expected a mapping")
+    for k in drv:
+        if k not in ("name", *DRIVERS):
+            raise v.error(("driver", str(k)), f"unknown key (known: name, {', '.join(DRIVERS)})")
+    name = driver or drv.get("name", "mock")
+    if name not in DRIVERS:
+        raise v.error(("driver", "name"), f"unknown driver {name!r}; choose one of {DRIVERS}")
+    options = {
+        "mock": v.section(drv, ("driver", "mock"), MOCK_SCHEMA),
+        "can": v.section(drv, ("driver", "can"), CAN_SCHEMA),
+        "serial": v.section(drv, ("driver", "serial"), SERIAL_SCHEMA),
+    }
+    for opts in options.values():
+        for key in ("channel_map", "record_path"):
+            if opts.get(key):
+                opts[key] = str(_resolve(base, opts[key]))
+
+    control = v.section(doc, ("control",), CONTROL_SCHEMA)
+    gestures = v.section(doc, ("gestures",), {"directory": (str, "database/gestures", None)})
+    logging_ = v.section(doc, ("logging",), {
+        "level": (str, "INFO", lambda x: None if x.upper() in LOG_LEVELS else f"must be one of {LOG_LEVELS}")})
+
+    return Config(
+        path=path,
+        robot_description=_resolve(base, robot["description"]),
+        clock=clock,
+        executor=ExecutorConfig(**ex),
+        driver_name=name,
+        driver_options=options,
+        control=ControlConfig(_resolve(base, control["socket_path"]), control["max_line_bytes"]),
+        gestures_directory=_resolve(base, gestures["directory"]),
+        log_level=logging_["level"].upper(),
+        raw=doc,
+    )

@@ -1,0 +1,21 @@
+"""Exceptions shared across the runtime; each message names the file, key or line at fault."""
+
+
+class RmdbError(Exception):
+    """Base class for errors the runtime reports to users."""
+
+
+class DescriptionError(RmdbError):
+    """The robot description (or a pose file) is malformed."""
+
+
+class ConfigError(RmdbError):
+    """The configuration is malformed; the message names the file and key."""
+
+
+class DriverError(RmdbError):
+    """A hardware driver failed to open, write or read."""
+
+
+class GestureError(RmdbError):
+    """A gesture is unknown or was given bad parameters."""

@@ -1,0 +1,469 @@
+"""The 30 Hz interruptible gesture executor: the only writer to the driver (thesis 3.5, 5.2).
+
+Every tick (absolute deadlines start + k/rate on the runtime's clock, never sleep(1/rate)):
+compose the layers over the base pose, clamp to position and velocity limits, write the frame.
+
+Layers (low to high priority where their masks overlap, order from config):
+    gaze     neck and eyes
+    gesture  body: neck, torso, arms, hands
+    face     expression and mouth
+A layer plays one track at a time. Playing on a busy layer interrupts it with the Motion Graph
+blend of eq. 3.11-3.12 over m frames from the current commanded state, so position and
+velocity stay continuous (until the transition planner of thesis 3.5.4 takes over). A layer
+that lets go of a channel hands it back to the layers below over `handback_s`.
+
+A tick later than one period counts as missed; the schedule re-anchors at the late tick
+instead of bursting to catch up, and tracks advance one frame per tick (a stall slows the
+motion down, it never jumps). Nothing heavy runs here: per-tick work is a few small numpy
+operations on 42-vectors.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .clock import Clock
+from .errors import GestureError
+from .motion.blend import (decaying_extrapolation, min_jerk, min_jerk_duration,
+                           min_jerk_path, motion_graph_alpha, motion_graph_blend)
+from .motion.trajectory import Trajectory
+
+log = logging.getLogger("rmdb.executor")
+
+LAYER_PARTS = {
+    "gaze": ("neck",),
+    "gesture": ("neck", "torso", "arm_l", "arm_r", "hand_l", "hand_r"),
+    "face": ("face",),
+}
+GAZE_FACE_CHANNELS = ("eye_yaw_l", "eye_yaw_r", "eye_pitch")  # eyes belong to gaze, not face
+
+
+@dataclass
+class ExecutorConfig:
+    rate_hz: float = 30.0
+    blend_frames: int = 10
+    handback_s: float = 0.5
+    shutdown_ease_s: float = 2.0
+    interruptible: bool = True
+    layers: tuple[str, ...] = ("gaze", "gesture", "face")
+    stats_window_ticks: int = 9000
+    clamp_log_interval_s: float = 5.0
+
+
+class PlayHandle:
+    """What play() returns: await it (or .wait()) for the outcome; .cancel() lets go smoothly.
+
+    Outcomes: "completed", "interrupted" (a newer track replaced it), "cancelled", "stopped".
+    """
+
+    def __init__(self, executor: "Executor", trajectory: Trajectory, layer: str):
+        self._executor = executor
+        self.trajectory = trajectory
+        self.layer = layer
+        self.started_tick: int | None = None
+        self._future = asyncio.get_running_loop().create_future()
+
+    @property
+    def name(self) -> str:
+        return self.trajectory.name
+
+    def done(self) -> bool:
+        return self._future.done()
+
+    @property
+    def outcome(self) -> str | None:
+        return self._future.result() if self._future.done() else None
+
+    def _finish(self, outcome: str) -> None:
+        if not self._future.done():
+            self._future.set_result(outcome)
+
+    def cancel(self) -> None:
+        self._executor._cancel(self)
+
+    async def wait(self) -> str:
+        return await asyncio.shield(self._future)
+
+    def __await__(self):
+        return self.wait().__await__()
+
+
+class _Track:
+    def __init__(self, handle: PlayHandle, channels: np.ndarray, frames: np.ndarray, hold_end: bool):
+        self.handle = handle
+        self.channels = channels
+        self.frames = frames
+        self.cursor = 0
+        self.hold_end = hold_end
+
+    @property
+    def finished(self) -> bool:
+        return self.cursor >= self.frames.shape[0]
+
+    def upcoming(self, m: int) -> np.ndarray | None:
+        """The next m frames, or None when fewer remain."""
+        if self.cursor + m > self.frames.shape[0]:
+            return None
+        return self.frames[self.cursor:self.cursor + m]
+
+
+class _Release:
+    """Channels handed back: blend from their continuation to whatever lies below (eq. 3.12)."""
+
+    def __init__(self, channels, p, v, dt_s, n_frames):
+        self.channels = channels
+        self.a = decaying_extrapolation(p, v, dt_s, n_frames)
+        self.alpha = motion_graph_alpha(n_frames)
+        self.k = 0
+
+    @property
+    def finished(self) -> bool:
+        return self.k >= self.alpha.size
+
+
+class _Layer:
+    def __init__(self, name: str, mask: np.ndarray):
+        self.name = name
+        self.mask = mask
+        self.track: _Track | None = None
+        self.releases: list[_Release] = []
+        self.queue: list[tuple[PlayHandle, Trajectory]] = []
+
+
+class TickStats:
+    """Per-tick lateness and computation time (ring buffers) and event counters."""
+
+    def __init__(self, window: int):
+        self.lateness_s = np.zeros(window)
+        self.compute_s = np.zeros(window)
+        self.n = 0
+        self.missed = 0
+        self.clamped_ticks = 0
+        self.clamp_position = 0
+        self.clamp_velocity = 0
+        self.write_failures = 0
+
+    def record(self, lateness_s: float, compute_s: float) -> None:
+        i = self.n % self.lateness_s.size
+        self.lateness_s[i] = lateness_s
+        self.compute_s[i] = compute_s
+        self.n += 1
+
+    def summary(self) -> dict:
+        m = min(self.n, self.lateness_s.size)
+        late, comp = self.lateness_s[:m], self.compute_s[:m]
+
+        def pct(a, q):
+            return float(np.percentile(a, q) * 1e3) if m else 0.0
+
+        return {
+            "ticks": self.n, "missed": self.missed, "window": int(m),
+            "lateness_ms": {"p50": pct(late, 50), "p99": pct(late, 99), "max": pct(late, 100)},
+            "compute_ms": {"p50": pct(comp, 50), "p99": pct(comp, 99), "max": pct(comp, 100)},
+            "clamped_ticks": self.clamped_ticks, "clamp_position": self.clamp_position,
+            "clamp_velocity": self.clamp_velocity, "write_failures": self.write_failures,
+        }
+
+
+class Executor:
+    def __init__(self, robot, driver, clock: Clock, config: ExecutorConfig | None = None):
+        self.robot = robot
+        self.driver = driver
+        self.clock = clock
+        self.config = config or ExecutorConfig()
+        self.period_s = 1.0 / self.config.rate_hz
+        self.lower, self.upper = robot.lower, robot.upper
+        self.max_step = robot.velocity_limit * self.period_s
+        self.neutral = robot.neutral
+        self.position = robot.neutral  # last commanded frame
+        self.velocity = np.zeros(robot.n_channels)
+        self.stats = TickStats(self.config.stats_window_ticks)
+        self.tick_index = 0
+        self.holding = False
+        self.hold_reason: str | None = None
+        self._base_from = self.neutral.copy()
+        self._base_path: np.ndarray | None = None  # frames easing the base pose
+        self._base_k = 0
+        self._base_done: asyncio.Future | None = None
+        self._last_clamp_log = -np.inf
+        self._driver_state = None
+        self._running = asyncio.Event()
+        self.layers = self._make_layers()
+
+    def _make_layers(self) -> dict[str, _Layer]:
+        layers = {}
+        eyes = np.zeros(self.robot.n_channels, bool)
+        eyes[self.robot.indices(GAZE_FACE_CHANNELS)] = True
+        for name in self.config.layers:
+            if name not in LAYER_PARTS:
+                raise ValueError(f"executor.layers: unknown layer {name!r}; use {sorted(LAYER_PARTS)}")
+            mask = np.zeros(self.robot.n_channels, bool)
+            mask[self.robot.part_indices(*LAYER_PARTS[name])] = True
+            if name == "gaze":
+                mask |= eyes
+            elif name == "face":
+                mask &= ~eyes
+            layers[name] = _Layer(name, mask)
+        return layers
+
+    # ---- public API --------------------------------------------------------------------------
+    def play(self, trajectory: Trajectory, layer: str = "gesture") -> PlayHandle:
+        """Start `trajectory` on `layer` at the next tick, interrupting what plays there."""
+        if layer not in self.layers:
+            raise GestureError(f"unknown layer {layer!r}; layers are {list(self.layers)}")
+        lay = self.layers[layer]
+        outside = [self.robot.channels[c].name for c in trajectory.channels if not lay.mask[c]]
+        if outside:
+            raise GestureError(f"{trajectory.name}: channels {outside} are not in layer {layer!r}")
+        traj = trajectory.resampled(self.config.rate_hz)
+        handle = PlayHandle(self, traj, layer)
+        if self.holding:
+            self._resume()
+        if lay.track is not None and not self.config.interruptible:
+            lay.queue.append((handle, traj))
+            return handle
+        self._start(lay, handle, traj)
+        return handle
+
+    def stop(self, reason: str = "stop command") -> None:
+        """Immediate safe hold at the current commanded pose; always accepted."""
+        for lay in self.layers.values():
+            if lay.track is not None:
+                lay.track.handle._finish("stopped")
+            for handle, _ in lay.queue:
+                handle._finish("stopped")
+            lay.track, lay.releases, lay.queue = None, [], []
+        if self._base_done is not None and not self._base_done.done():
+            self._base_done.set_result("stopped")
+        self._base_path = None
+        self._base_from = self.position.copy()
+        self.velocity[:] = 0.0
+        self.holding, self.hold_reason = True, reason
+        log.warning("safe hold: %s", reason)
+        try:
+            self.driver.safe_stop(self.position)
+        except Exception as exc:  # noqa: BLE001 - a stop must never raise
+            log.error("driver safe_stop failed: %s", exc)
+
+    async def ease_to_neutral(self, min_duration_s: float | None = None) -> str:
+        """Let go of every layer and ease the whole robot to its neutral pose (min-jerk)."""
+        for lay in self.layers.values():
+            if lay.track is not None:
+                lay.track.handle._finish("cancelled")
+            for handle, _ in lay.queue:
+                handle._finish("cancelled")
+            lay.track, lay.releases, lay.queue = None, [], []
+        self.holding, self.hold_reason = False, None
+        dur = min_jerk_duration(self.position, self.neutral, self.robot.velocity_limit,
+                                self.config.shutdown_ease_s if min_duration_s is None else min_duration_s)
+        done = self._ease_base(self.position, self.neutral, dur)
+        return await asyncio.shield(done)
+
+    def current(self) -> dict:
+        """Commanded state now: position and velocity (42-vectors) and what each layer plays."""
+        return {
+            "position": self.position.copy(), "velocity": self.velocity.copy(),
+            "layers": {n: (lay.track.handle.name if lay.track else None)
+                       for n, lay in self.layers.items()},
+        }
+
+    def status(self) -> dict:
+        s = self.stats.summary()
+        s.update({
+            "rate_hz": self.config.rate_hz, "holding": self.holding, "hold_reason": self.hold_reason,
+            "interruptible": self.config.interruptible,
+            "layers": {n: (lay.track.handle.name if lay.track else None) for n, lay in self.layers.items()},
+        })
+        return s
+
+    # ---- the loop ----------------------------------------------------------------------------
+    async def run(self) -> None:
+        """Tick forever on absolute deadlines; cancel the task to end it."""
+        clock, period = self.clock, self.period_s
+        anchor, k = clock.now(), 0
+        self._running.set()
+        while True:
+            deadline = anchor + k * period
+            await clock.sleep_until(deadline)
+            woke = clock.now()
+            lateness = woke - deadline
+            if lateness > period:
+                self.stats.missed += int(lateness // period)
+                anchor, k = woke, 0  # re-anchor: no burst of catch-up ticks
+            c0 = time.perf_counter()
+            self.tick()
+            self.stats.record(lateness, time.perf_counter() - c0)
+            k += 1
+
+    def tick(self) -> np.ndarray:
+        """Compute, clamp and write one frame. Public so tests can single-step."""
+        self._watch_driver()
+        out = self._base_frame()
+        for lay in self.layers.values():
+            self._compose(lay, out)
+        frame = self._clamp(out)
+        self.velocity = (frame - self.position) / self.period_s
+        self.position = frame
+        self.tick_index += 1
+        try:
+            if not self.driver.write(frame):
+                self.stats.write_failures += 1
+        except Exception as exc:  # noqa: BLE001 - the loop outlives any driver error
+            self.stats.write_failures += 1
+            log.error("driver write failed: %s", exc)
+        return frame
+
+    # ---- internals ---------------------------------------------------------------------------
+    def _start(self, lay: _Layer, handle: PlayHandle, traj: Trajectory) -> None:
+        m = min(self.config.blend_frames, traj.n_frames)
+        ch, frames = traj.channels, traj.positions.copy()
+        if traj.approach_s > 0:
+            n = max(1, int(round(traj.approach_s * self.config.rate_hz)))
+            frames = np.vstack([min_jerk_path(self.position[ch], frames[0], n), frames[1:]])
+            m = min(self.config.blend_frames, frames.shape[0])
+        old = lay.track
+        if m > 0 and (old is not None or np.any(np.abs(frames[0] - self.position[ch]) > 1e-9)):
+            a = self._continuation(old, ch, m)
+            frames[:m] = motion_graph_blend(a, frames[:m])
+        if old is not None:
+            old.handle._finish("interrupted")
+            gone = np.setdiff1d(old.channels, ch)
+            if gone.size:
+                self._release(lay, gone)
+        # channels the new track takes over are no longer being handed back
+        for rel in lay.releases:
+            keep = ~np.isin(rel.channels, ch)
+            rel.channels, rel.a = rel.channels[keep], rel.a[:, keep]
+        lay.releases = [r for r in lay.releases if r.channels.size]
+        handle.started_tick = self.tick_index
+        lay.track = _Track(handle, ch, frames, traj.hold_end)
+
+    def _continuation(self, old: _Track | None, ch: np.ndarray, m: int) -> np.ndarray:
+        """"A" of eq. 3.11 for channels ch: the outgoing track's next m frames, re-based on
+        the commanded state, or a decaying extrapolation of the commanded velocity."""
+        p, v = self.position[ch], self.velocity[ch]
+        a = decaying_extrapolation(p, v, self.period_s, m)
+        if old is not None and old.cursor > 0:
+            nxt = old.upcoming(m)
+            if nxt is not None:
+                prev = old.frames[old.cursor - 1]
+                cols = {c: j for j, c in enumerate(old.channels)}
+                for j, c in enumerate(ch):
+                    if c in cols:
+                        a[:, j] = nxt[:, cols[c]] - prev[cols[c]] + p[j]
+        return a
+
+    def _release(self, lay: _Layer, channels: np.ndarray) -> None:
+        n = max(1, int(round(self.config.handback_s * self.config.rate_hz)))
+        lay.releases.append(_Release(channels, self.position[channels], self.velocity[channels],
+                                     self.period_s, n))
+
+    def _cancel(self, handle: PlayHandle) -> None:
+        lay = self.layers[handle.layer]
+        if lay.track is not None and lay.track.handle is handle:
+            lay.track = None
+            self._release(lay, handle.trajectory.channels)
+            handle._finish("cancelled")
+            self._next_queued(lay)
+        else:
+            lay.queue = [(h, t) for h, t in lay.queue if h is not handle]
+            handle._finish("cancelled")
+
+    def _next_queued(self, lay: _Layer) -> None:
+        if lay.queue and lay.track is None:
+            handle, traj = lay.queue.pop(0)
+            self._start(lay, handle, traj)
+
+    def _compose(self, lay: _Layer, out: np.ndarray) -> None:
+        for rel in lay.releases:
+            w = rel.alpha[rel.k]
+            out[rel.channels] = w * rel.a[rel.k] + (1.0 - w) * out[rel.channels]
+            rel.k += 1
+        if lay.releases:
+            lay.releases = [r for r in lay.releases if not r.finished]
+        tr = lay.track
+        if tr is None:
+            return
+        if tr.finished:  # hold_end tracks keep their last frame
+            out[tr.channels] = tr.frames[-1]
+            return
+        out[tr.channels] = tr.frames[tr.cursor]
+        tr.cursor += 1
+        if tr.finished:
+            tr.handle._finish("completed")
+            if not tr.hold_end:
+                lay.track = None
+                # hand back from the value just composed, so the blend starts where we are
+                n = max(1, int(round(self.config.handback_s * self.config.rate_hz)))
+                v = (tr.frames[-1] - tr.frames[-2]) * self.config.rate_hz if tr.frames.shape[0] > 1 \
+                    else np.zeros(tr.channels.size)
+                rel = _Release(tr.channels, tr.frames[-1], v, self.period_s, n)
+                lay.releases.append(rel)
+                self._next_queued(lay)
+
+    def _base_frame(self) -> np.ndarray:
+        if self._base_path is not None:
+            frame = self._base_path[self._base_k]
+            self._base_k += 1
+            if self._base_k >= self._base_path.shape[0]:
+                self._base_from = self._base_path[-1].copy()
+                self._base_path = None
+                if self._base_done is not None and not self._base_done.done():
+                    self._base_done.set_result("completed")
+            return frame.copy()
+        if self.holding:
+            return self.position.copy()
+        return self._base_from.copy()
+
+    def _ease_base(self, q0: np.ndarray, q1: np.ndarray, duration_s: float) -> asyncio.Future:
+        n = max(1, int(round(duration_s * self.config.rate_hz)))
+        s = min_jerk(np.arange(1, n + 1) / n)[:, None]
+        self._base_path = q0[None] + s * (q1 - q0)[None]
+        self._base_k = 0
+        if self._base_done is not None and not self._base_done.done():
+            self._base_done.set_result("interrupted")
+        self._base_done = asyncio.get_running_loop().create_future()
+        return self._base_done
+
+    def _resume(self) -> None:
+        """Leave a safe hold: the base pose eases from where the robot holds back to neutral."""
+        self.holding, self.hold_reason = False, None
+        dur = min_jerk_duration(self.position, self.neutral, self.robot.velocity_limit,
+                                self.config.handback_s)
+        self._ease_base(self.position.copy(), self.neutral, dur)
+
+    def _clamp(self, out: np.ndarray) -> np.ndarray:
+        """Position limits, then velocity limits against the last commanded frame."""
+        frame = np.clip(out, self.lower, self.upper)
+        pos_hits = int(np.count_nonzero(frame != out))
+        step = frame - self.position
+        limited = np.clip(step, -self.max_step, self.max_step)
+        vel_hits = int(np.count_nonzero(limited != step))
+        if pos_hits or vel_hits:
+            frame = self.position + limited
+            # the velocity clamp can only move toward a limit-respecting target, but be exact
+            frame = np.clip(frame, self.lower, self.upper)
+            self.stats.clamped_ticks += 1
+            self.stats.clamp_position += pos_hits
+            self.stats.clamp_velocity += vel_hits
+            now = self.clock.now()
+            if now - self._last_clamp_log >= self.config.clamp_log_interval_s:
+                self._last_clamp_log = now
+                names = [self.robot.channels[i].name
+                         for i in np.flatnonzero((out != np.clip(out, self.lower, self.upper))
+                                                 | (limited != step))][:6]
+                log.warning("clamped frame (%d position, %d velocity) on %s; %d clamped ticks so far",
+                            pos_hits, vel_hits, ", ".join(names), self.stats.clamped_ticks)
+        return frame
+
+    def _watch_driver(self) -> None:
+        state = self.driver.state
+        if state != self._driver_state:
+            if state == "fault" and self._driver_state == "ok" and not self.holding:
+                self.stop(f"driver fault: {self.driver.health().last_error}")
+            self._driver_state = state

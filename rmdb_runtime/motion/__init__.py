@@ -1,0 +1,1 @@
+"""Pure numerics of motion (no asyncio): trajectories, blending, keyframe gestures, ..."""

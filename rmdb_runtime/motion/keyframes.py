@@ -1,0 +1,196 @@
+"""Authored keyframe gestures rendered with a minimum-jerk profile (Flash & Hogan; thesis 3.5.3).
+
+A gesture file (YAML) gives channels, keyframes (time, offsets from neutral), an optional
+`cycle` of keyframe indices repeated `repeats` times, and parameters. Generic parameters:
+`amplitude` scales every offset, `speed` divides every time, `repeats` repeats the cycle.
+Any other parameter is referenced by name in pose values ("phi", "-0.75*theta").
+Between keyframes each channel follows a min-jerk segment (zero velocity at keyframes); a
+segment too fast for a channel's velocity limit is stretched, so every rendering respects the
+robot description whatever `speed` asks for.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from ..errors import GestureError
+from .blend import MIN_JERK_PEAK_SPEED, min_jerk
+from .trajectory import Trajectory
+
+_EXPR = re.compile(r"^\s*(?P<sign>[-+]?)\s*(?:(?P<k>\d+(?:\.\d*)?|\.\d+)\s*\*\s*)?(?P<name>[A-Za-z_]\w*)\s*$")
+
+
+@dataclass
+class Parameter:
+    name: str
+    default: float
+    lower: float
+    upper: float
+    integer: bool = False
+
+    def as_dict(self) -> dict:
+        return {"default": self.default, "min": self.lower, "max": self.upper,
+                "integer": self.integer}
+
+
+@dataclass
+class KeyframeGesture:
+    name: str
+    description: str
+    layer: str
+    source: str
+    path: Path
+    channels: list[str]
+    times_s: list[float]
+    poses: list[dict[str, object]]
+    cycle: list[int] = field(default_factory=list)
+    key_pose: int = 0
+    hold_end: bool = False
+    approach_s: float = 0.0
+    parameters: dict[str, Parameter] = field(default_factory=dict)
+
+    def resolve_params(self, params: dict | None) -> dict[str, float]:
+        """Defaults filled in; unknown names, wrong types and out-of-range values rejected."""
+        params = dict(params or {})
+        unknown = sorted(set(params) - set(self.parameters))
+        if unknown:
+            raise GestureError(f"{self.name}: unknown parameter(s) {unknown}; "
+                               f"known: {sorted(self.parameters)}")
+        out = {}
+        for name, spec in self.parameters.items():
+            v = params.get(name, spec.default)
+            if isinstance(v, bool) or not isinstance(v, (int, float)):
+                try:
+                    v = float(v)
+                except (TypeError, ValueError):
+                    raise GestureError(f"{self.name}: parameter {name}={v!r} is not a number") from None
+            if not (spec.lower <= v <= spec.upper) or v != v:
+                raise GestureError(f"{self.name}: parameter {name}={v} outside "
+                                   f"[{spec.lower}, {spec.upper}]")
+            if spec.integer and v != int(v):
+                raise GestureError(f"{self.name}: parameter {name}={v} must be an integer")
+            out[name] = int(v) if spec.integer else float(v)
+        return out
+
+    def render(self, robot, rate_hz: float, params: dict | None = None) -> Trajectory:
+        p = self.resolve_params(params)
+        amplitude = p.get("amplitude", 1.0)
+        speed = p.get("speed", 1.0)
+        repeats = int(p.get("repeats", 1))
+        ch = robot.indices(self.channels)
+        neutral = robot.neutral[ch]
+        seq_k = self._sequence(repeats)
+        seq_t = [self.times_s[0]]
+        for a, b in zip(seq_k, seq_k[1:]):
+            # a wrap from the cycle's end back to its start takes as long as its last step
+            step = self.times_s[b] - self.times_s[a] if b == a + 1 else \
+                self.times_s[self.cycle[1]] - self.times_s[self.cycle[1] - 1]
+            seq_t.append(seq_t[-1] + step)
+        knots = np.array([neutral + amplitude * self._offsets(k, p) for k in seq_k])
+        knots = np.clip(knots, robot.lower[ch], robot.upper[ch])
+        times = self._respect_velocity(np.array(seq_t) / speed, knots, robot.velocity_limit[ch])
+        n = int(round(times[-1] * rate_hz)) + 1
+        t = np.arange(n) / rate_hz
+        seg = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2) \
+            if len(times) > 1 else np.zeros(n, dtype=int)
+        if len(times) > 1:
+            span = times[seg + 1] - times[seg]
+            s = min_jerk(np.where(span > 0, (t - times[seg]) / np.where(span > 0, span, 1), 1.0))
+            pos = knots[seg] + s[:, None] * (knots[seg + 1] - knots[seg])
+        else:
+            pos = knots[[0]]
+        key = int(np.argmin(np.abs(t - times[seq_k.index(self.key_pose)]))) if self.key_pose in seq_k else 0
+        return Trajectory(self.name, ch, pos, rate_hz, p, (key,), self.hold_end, self.approach_s)
+
+    @staticmethod
+    def _respect_velocity(times: np.ndarray, knots: np.ndarray, vmax: np.ndarray) -> np.ndarray:
+        """Stretch any segment whose min-jerk peak speed would exceed a channel's limit."""
+        if len(times) < 2:
+            return times
+        need = np.max(np.abs(np.diff(knots, axis=0)) / vmax, axis=1) * MIN_JERK_PEAK_SPEED * 1.05
+        spans = np.maximum(np.diff(times), need)
+        return times[0] + np.concatenate([[0.0], np.cumsum(spans)])
+
+    def _sequence(self, repeats: int) -> list[int]:
+        """Keyframe indices in play order, the cycle [c0, c1] unrolled `repeats` times."""
+        n = len(self.times_s)
+        if not self.cycle:
+            return list(range(n))
+        c0, c1 = self.cycle
+        again = [j for _ in range(max(0, repeats - 1)) for j in range(c0, c1 + 1)]
+        return list(range(c1 + 1)) + again + list(range(c1 + 1, n))
+
+    def _offsets(self, k: int, params: dict[str, float]) -> np.ndarray:
+        out = np.zeros(len(self.channels))
+        for name, value in self.poses[k].items():
+            out[self.channels.index(name)] = _evaluate(value, params, self, k, name)
+        return out
+
+
+def _evaluate(value, params, gesture, k, channel) -> float:
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    m = _EXPR.match(str(value))
+    if not m or m["name"] not in params:
+        raise GestureError(f"{gesture.path}: keyframes[{k}].pose.{channel}: cannot evaluate {value!r} "
+                           f"(use a number or '[-][k*]param' with a declared parameter)")
+    v = params[m["name"]] * (float(m["k"]) if m["k"] else 1.0)
+    return -v if m["sign"] == "-" else v
+
+
+def load_keyframe_gesture(path: str | Path, robot) -> KeyframeGesture:
+    path = Path(path)
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except (OSError, yaml.YAMLError) as exc:
+        raise GestureError(f"{path}: cannot load gesture: {exc}") from None
+    if not isinstance(doc, dict):
+        raise GestureError(f"{path}: expected a mapping")
+    if not isinstance(doc.get("name"), str):
+        raise GestureError(f"{path}: name: expected a string, got {doc.get('name')!r} "
+                           f"(quote names such as \"YES\" and \"NO\", which YAML reads as booleans)")
+    try:
+        name = str(doc["name"])
+        channels = [str(c) for c in doc["channels"]]
+        frames = doc["keyframes"]
+        times = [float(f["t_s"]) for f in frames]
+        poses = [dict(f.get("pose") or {}) for f in frames]
+    except (KeyError, TypeError, ValueError) as exc:
+        raise GestureError(f"{path}: missing or malformed field ({exc})") from None
+    for c in channels:
+        try:
+            robot.index(c)
+        except KeyError:
+            raise GestureError(f"{path}: channels: unknown channel {c!r}") from None
+    if not times or any(b < a for a, b in zip(times, times[1:])):
+        raise GestureError(f"{path}: keyframes: need at least one, with non-decreasing t_s")
+    for k, pose in enumerate(poses):
+        for c in pose:
+            if c not in channels:
+                raise GestureError(f"{path}: keyframes[{k}].pose: {c!r} is not in channels")
+    params = {}
+    for pname, spec in (doc.get("parameters") or {}).items():
+        try:
+            params[pname] = Parameter(pname, float(spec["default"]), float(spec["min"]),
+                                      float(spec["max"]), bool(spec.get("integer", False)))
+        except (KeyError, TypeError, ValueError):
+            raise GestureError(f"{path}: parameters.{pname}: need default, min and max") from None
+    cycle = list(doc.get("cycle") or [])
+    if cycle and (len(cycle) != 2 or not (0 < cycle[0] < cycle[1] < len(times))):
+        raise GestureError(f"{path}: cycle: expected [first, last] keyframe indices inside the gesture")
+    gesture = KeyframeGesture(
+        name=name, description=str(doc.get("description", "")), layer=str(doc.get("layer", "gesture")),
+        source=str(doc.get("source", "authored keyframes")), path=path, channels=channels,
+        times_s=times, poses=poses, cycle=cycle, key_pose=int(doc.get("key_pose", 0)),
+        hold_end=bool(doc.get("hold_end", False)), approach_s=float(doc.get("approach_s", 0.0)),
+        parameters=params)
+    # evaluate every pose once with defaults so a bad expression fails at load, not on stage
+    defaults = gesture.resolve_params({})
+    for k in range(len(poses)):
+        gesture._offsets(k, defaults)
+    return gesture
