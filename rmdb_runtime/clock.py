@@ -27,15 +27,24 @@ class Clock(ABC):
 
 
 class MonotonicClock(Clock):
-    """Wall time from time.monotonic(), the same time line as asyncio's loop.time()."""
+    """Wall time from time.monotonic(), the same time line as asyncio's loop.time().
+
+    asyncio's timers wake up to ~1 ms late (epoll timeouts are whole milliseconds), so the
+    last `spin_s` before a deadline is spent yielding to the loop (other ready tasks still
+    run) instead of sleeping: ticks land within microseconds for ~3% of one core at 30 Hz.
+    """
+
+    def __init__(self, spin_s: float = 0.0015):
+        self.spin_s = spin_s
 
     def now(self) -> float:
         return time.monotonic()
 
     async def sleep_until(self, deadline: float) -> None:
-        delay = deadline - time.monotonic()
-        await asyncio.sleep(delay if delay > 0 else 0)
-        # asyncio may wake a hair early (its clock resolution); never return before deadline.
+        delay = deadline - time.monotonic() - self.spin_s
+        if delay > 0:
+            await asyncio.sleep(delay)
+        # never return before the deadline; yield (not block) while waiting for it
         while time.monotonic() < deadline:
             await asyncio.sleep(0)
 

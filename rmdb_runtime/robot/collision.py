@@ -19,16 +19,24 @@ from .description import RobotDescription
 from .kinematics import capsule_segments, frame_transforms
 
 
+@numba.njit(cache=True, nogil=True, inline="always")
+def _dot(ax, ay, az, bx, by, bz):
+    return ax * bx + ay * by + az * bz
+
+
 @numba.njit(cache=True, nogil=True)
-def _segment_distance(p1, q1, p2, q2):
-    """Distance between segments p1-q1 and p2-q2 (Ericson, Real-Time Collision Detection 5.1.9)."""
+def _seg_dist(seg, i, j):
+    """Distance between capsule axes i and j of seg (L, 2, 3), scalar arithmetic only
+    (Ericson, Real-Time Collision Detection 5.1.9)."""
     eps = 1e-12
-    d1 = q1 - p1
-    d2 = q2 - p2
-    r = p1 - p2
-    a = d1 @ d1
-    e = d2 @ d2
-    f = d2 @ r
+    p1x, p1y, p1z = seg[i, 0, 0], seg[i, 0, 1], seg[i, 0, 2]
+    p2x, p2y, p2z = seg[j, 0, 0], seg[j, 0, 1], seg[j, 0, 2]
+    d1x, d1y, d1z = seg[i, 1, 0] - p1x, seg[i, 1, 1] - p1y, seg[i, 1, 2] - p1z
+    d2x, d2y, d2z = seg[j, 1, 0] - p2x, seg[j, 1, 1] - p2y, seg[j, 1, 2] - p2z
+    rx, ry, rz = p1x - p2x, p1y - p2y, p1z - p2z
+    a = _dot(d1x, d1y, d1z, d1x, d1y, d1z)
+    e = _dot(d2x, d2y, d2z, d2x, d2y, d2z)
+    f = _dot(d2x, d2y, d2z, rx, ry, rz)
     if a <= eps and e <= eps:
         s = 0.0
         t = 0.0
@@ -36,12 +44,12 @@ def _segment_distance(p1, q1, p2, q2):
         s = 0.0
         t = min(max(f / e, 0.0), 1.0)
     else:
-        c = d1 @ r
+        c = _dot(d1x, d1y, d1z, rx, ry, rz)
         if e <= eps:
             t = 0.0
             s = min(max(-c / a, 0.0), 1.0)
         else:
-            b = d1 @ d2
+            b = _dot(d1x, d1y, d1z, d2x, d2y, d2z)
             denom = a * e - b * b
             s = min(max((b * f - c * e) / denom, 0.0), 1.0) if denom > eps else 0.0
             t = (b * s + f) / e
@@ -51,8 +59,10 @@ def _segment_distance(p1, q1, p2, q2):
             elif t > 1.0:
                 t = 1.0
                 s = min(max((b - c) / a, 0.0), 1.0)
-    diff = (p1 + d1 * s) - (p2 + d2 * t)
-    return math.sqrt(diff @ diff)
+    dx = rx + d1x * s - d2x * t
+    dy = ry + d1y * s - d2y * t
+    dz = rz + d1z * s - d2z * t
+    return math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
 @numba.njit(cache=True, nogil=True)
@@ -61,8 +71,7 @@ def pair_clearances(segments, radii, pairs):
     out = np.empty(pairs.shape[0])
     for k in range(pairs.shape[0]):
         i, j = pairs[k, 0], pairs[k, 1]
-        out[k] = _segment_distance(segments[i, 0], segments[i, 1],
-                                   segments[j, 0], segments[j, 1]) - radii[i] - radii[j]
+        out[k] = _seg_dist(segments, i, j) - radii[i] - radii[j]
     return out
 
 
@@ -71,8 +80,7 @@ def first_collision(segments, radii, pairs):
     """Index of the first overlapping pair of one pose's capsules, or -1."""
     for k in range(pairs.shape[0]):
         i, j = pairs[k, 0], pairs[k, 1]
-        d = _segment_distance(segments[i, 0], segments[i, 1], segments[j, 0], segments[j, 1])
-        if d < radii[i] + radii[j]:
+        if _seg_dist(segments, i, j) < radii[i] + radii[j]:
             return k
     return -1
 
@@ -84,6 +92,69 @@ def batch_collides(segments, radii, pairs):
     out = np.zeros(n, dtype=np.bool_)
     for p in range(n):
         out[p] = first_collision(segments[p], radii, pairs) >= 0
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def fk_segments(q, parent, origin, axis, channel, link_frame, link_a, link_b):
+    """Capsule end points (L, 2, 3) of one 42-channel pose: the numba twin of
+    kinematics.capsule_segments (explicit 3x3 loops: no BLAS calls, no temporaries)."""
+    n_frames = parent.shape[0]
+    rot = np.empty((n_frames, 3, 3))
+    pos = np.empty((n_frames, 3))
+    r = np.empty((3, 3))
+    for f in range(n_frames):
+        pf = parent[f]
+        for a in range(3):
+            acc = 0.0 if pf < 0 else pos[pf, a]
+            for b in range(3):
+                if pf < 0:
+                    acc += (1.0 if a == b else 0.0) * origin[f, b]
+                else:
+                    acc += rot[pf, a, b] * origin[f, b]
+            pos[f, a] = acc
+        if channel[f] < 0:
+            r[:, :] = 0.0
+            r[0, 0] = r[1, 1] = r[2, 2] = 1.0
+        else:
+            x, y, z = axis[f, 0], axis[f, 1], axis[f, 2]
+            th = q[channel[f]]
+            c, s_ = math.cos(th), math.sin(th)
+            t = 1.0 - c
+            r[0, 0] = t * x * x + c
+            r[0, 1] = t * x * y - s_ * z
+            r[0, 2] = t * x * z + s_ * y
+            r[1, 0] = t * x * y + s_ * z
+            r[1, 1] = t * y * y + c
+            r[1, 2] = t * y * z - s_ * x
+            r[2, 0] = t * x * z - s_ * y
+            r[2, 1] = t * y * z + s_ * x
+            r[2, 2] = t * z * z + c
+        for a in range(3):
+            for b in range(3):
+                if pf < 0:
+                    rot[f, a, b] = r[a, b]
+                else:
+                    rot[f, a, b] = (rot[pf, a, 0] * r[0, b] + rot[pf, a, 1] * r[1, b]
+                                    + rot[pf, a, 2] * r[2, b])
+    out = np.empty((link_frame.shape[0], 2, 3))
+    for i in range(link_frame.shape[0]):
+        f = link_frame[i]
+        for a in range(3):
+            out[i, 0, a] = pos[f, a] + (rot[f, a, 0] * link_a[i, 0] + rot[f, a, 1] * link_a[i, 1]
+                                        + rot[f, a, 2] * link_a[i, 2])
+            out[i, 1, a] = pos[f, a] + (rot[f, a, 0] * link_b[i, 0] + rot[f, a, 1] * link_b[i, 1]
+                                        + rot[f, a, 2] * link_b[i, 2])
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def poses_collide(qs, parent, origin, axis, channel, link_frame, link_a, link_b, radii, pairs):
+    """(N, 42) poses -> (N,) bool, forward kinematics and capsule tests in one kernel."""
+    out = np.zeros(qs.shape[0], dtype=np.bool_)
+    for p in range(qs.shape[0]):
+        seg = fk_segments(qs[p], parent, origin, axis, channel, link_frame, link_a, link_b)
+        out[p] = first_collision(seg, radii, pairs) >= 0
     return out
 
 
@@ -118,6 +189,16 @@ class SelfCollisionChecker:
         self.link_names = names
         self._reach_m = self._joint_reach()
         self._fcl = None
+        frames = robot.frames
+        self._model = (
+            np.array([f.parent for f in frames], dtype=np.int64),
+            np.array([f.origin_m for f in frames]),
+            np.array([f.axis if f.axis is not None else np.zeros(3) for f in frames]),
+            np.array([f.channel for f in frames], dtype=np.int64),
+            np.array([c.frame for c in robot.links], dtype=np.int64),
+            np.array([c.a_m for c in robot.links]),
+            np.array([c.b_m for c in robot.links]),
+        )
 
     # ---- fast path ---------------------------------------------------------------------------
     def warm_up(self) -> None:
@@ -126,15 +207,20 @@ class SelfCollisionChecker:
         self.collides_batch(self.robot.neutral[None])
 
     def collides(self, q: np.ndarray) -> bool:
-        seg = capsule_segments(self.robot, q)[0]
-        return first_collision(seg, self.radii, self.pairs) >= 0
+        return bool(self.collides_batch(np.asarray(q, dtype=float)[None])[0])
 
     def collides_batch(self, q: np.ndarray) -> np.ndarray:
-        return batch_collides(capsule_segments(self.robot, q), self.radii, self.pairs)
+        """(N, 42) -> (N,) bool; one numba call (nogil), FK included."""
+        q = np.ascontiguousarray(np.atleast_2d(q), dtype=float)
+        return poses_collide(q, *self._model, self.radii, self.pairs)
+
+    def segments(self, q: np.ndarray) -> np.ndarray:
+        """Capsule end points (L, 2, 3) of one pose by the numba FK."""
+        return fk_segments(np.asarray(q, dtype=float), *self._model)
 
     def clearances(self, q: np.ndarray) -> np.ndarray:
         """(P,) surface distance of each checked pair for one pose."""
-        return pair_clearances(capsule_segments(self.robot, q)[0], self.radii, self.pairs)
+        return pair_clearances(self.segments(q), self.radii, self.pairs)
 
     def contacts(self, q: np.ndarray) -> list[Contact]:
         """Every overlapping pair of one pose, with its (negative) clearance."""

@@ -1,0 +1,174 @@
+"""`rmdb bench executor`: the executor with the mock driver in real time, against a bare
+reference loop that only sleeps to the same absolute deadlines, in one run.
+
+The two alternate in 1 s segments so machine noise (these 2-core machines stall 15-30 ms now
+and then) falls on both alike; the ratio of their p99 lateness is the figure of merit. During
+executor segments a gesture is interrupted every `interrupt_every_s`, synthesised off the loop
+as the daemon does. Finally a real daemon (`rmdb run`, mock driver) is started to read its
+resident memory after it has played gestures.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from drivers import make_driver
+
+from ..clock import MonotonicClock
+from ..config import DEFAULT_CONFIG, load_config
+from ..executor import Executor
+from ..gesture_library import GestureLibrary
+from ..robot import load_description
+
+SEGMENT_S = 1.0
+
+
+def _summary(late_s: list[float], missed: int, compute_s: list[float] | None = None) -> dict:
+    a = np.asarray(late_s) * 1e3
+    out = {"ticks": int(a.size), "missed": int(missed),
+           "lateness_ms": {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)),
+                           "max": float(a.max())}}
+    if compute_s is not None:
+        c = np.asarray(compute_s) * 1e3
+        out["compute_ms"] = {"p50": float(np.percentile(c, 50)), "p99": float(np.percentile(c, 99)),
+                             "max": float(c.max()), "over_2ms": int(np.count_nonzero(c > 2.0))}
+    return out
+
+
+async def _bare_segment(clock, period, seconds, late, missed):
+    anchor, k = clock.now(), 0
+    end = anchor + seconds
+    while True:
+        deadline = anchor + k * period
+        if deadline >= end:
+            return missed
+        await clock.sleep_until(deadline)
+        lateness = clock.now() - deadline
+        late.append(lateness)
+        if lateness > period:
+            missed += int(lateness // period)
+            anchor, k = clock.now(), 0
+        k += 1
+
+
+async def _interrupter(executor, library, every_s, clock):
+    rng = np.random.default_rng(0)
+    names = [n for n in library.names() if library.layer_of(n) == "gesture"]
+    n = 0
+    while True:
+        name = names[rng.integers(len(names))]
+        traj = await asyncio.to_thread(library.synthesize, name, {})
+        executor.play(traj, "gesture")
+        n += 1
+        executor._bench_interrupts = n
+        await clock.sleep(every_s)
+
+
+async def _measure(seconds: float, config_path) -> dict:
+    cfg = load_config(config_path)
+    robot = load_description(cfg.robot_description)
+    clock = MonotonicClock()
+    driver = make_driver("mock", robot, cfg.driver_options["mock"], clock=clock)
+    driver.open()
+    ex = Executor(robot, driver, clock, cfg.executor)
+    library = GestureLibrary(robot, cfg.gestures_directory, cfg.executor.rate_hz)
+    ex.tick()  # warm up numba and numpy paths before timing
+    period = ex.period_s
+    bare_late, bare_missed = [], 0
+    ex_late, ex_comp, ex_missed, interrupts = [], [], 0, 0
+    elapsed = 0.0
+    while elapsed < seconds:
+        seg = min(SEGMENT_S, seconds - elapsed)
+        bare_missed = await _bare_segment(clock, period, seg, bare_late, bare_missed)
+        n0, m0 = ex.stats.n, ex.stats.missed
+        run = asyncio.ensure_future(ex.run())
+        intr = asyncio.ensure_future(_interrupter(ex, library, 0.5, clock))
+        await asyncio.sleep(seg)
+        intr.cancel()
+        run.cancel()
+        await asyncio.gather(run, intr, return_exceptions=True)
+        interrupts += getattr(ex, "_bench_interrupts", 0)
+        ex._bench_interrupts = 0
+        w = ex.stats.lateness_s.size
+        idx = np.arange(n0, ex.stats.n) % w
+        ex_late.extend(ex.stats.lateness_s[idx])
+        ex_comp.extend(ex.stats.compute_s[idx])
+        ex_missed += ex.stats.missed - m0
+        elapsed += seg
+    driver.close()
+    bare = _summary(bare_late, bare_missed)
+    exe = _summary(ex_late, ex_missed, ex_comp)
+    exe["interrupts"] = interrupts
+    exe["clamped_ticks"] = ex.stats.clamped_ticks
+    return {
+        "seconds": seconds, "rate_hz": cfg.executor.rate_hz, "segment_s": SEGMENT_S,
+        "bare_loop": bare, "executor": exe,
+        "p99_ratio_executor_over_bare": exe["lateness_ms"]["p99"] / max(bare["lateness_ms"]["p99"], 1e-6),
+        "p50_ratio_executor_over_bare": exe["lateness_ms"]["p50"] / max(bare["lateness_ms"]["p50"], 1e-6),
+    }
+
+
+def _daemon_rss_mb(config_path) -> dict:
+    """Start a real mock daemon, play gestures through its socket, read its VmRSS."""
+    tmp = Path(tempfile.mkdtemp(prefix="rmdb-bench-"))
+    sock = tmp / "control.sock"
+    base = Path(config_path) if config_path else DEFAULT_CONFIG
+    text = base.read_text()
+    cfg_path = base.parent / f".bench-{os.getpid()}.yaml"
+    import yaml
+
+    doc = yaml.safe_load(text)
+    doc.setdefault("control", {})["socket_path"] = str(sock)
+    cfg_path.write_text(yaml.safe_dump(doc))
+    proc = subprocess.Popen([sys.executable, "-m", "rmdb_runtime.cli", "--config", str(cfg_path), "run"],
+                            stderr=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
+    try:
+        from ..control import request
+
+        for _ in range(300):
+            if sock.exists():
+                try:
+                    request(sock, "ping")
+                    break
+                except (OSError, Exception):  # noqa: BLE001 - not ready yet
+                    pass
+            time.sleep(0.05)
+        for name in ("BYEBYE", "SPREAD_BOTH", "YES"):
+            request(sock, "gesture", {"name": name})
+            time.sleep(0.3)
+        status = request(sock, "status")["result"]
+        rss = None
+        with open(f"/proc/{proc.pid}/status") as fh:
+            for line in fh:
+                if line.startswith("VmRSS:"):
+                    rss = int(line.split()[1]) / 1024.0
+        return {"rss_mb": rss, "ticks": status["executor"]["ticks"]}
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        cfg_path.unlink(missing_ok=True)
+
+
+def run(seconds: float = 10.0, config_path=None) -> dict:
+    result = asyncio.run(_measure(seconds, config_path))
+    result["daemon"] = _daemon_rss_mb(config_path)
+    result["goals"] = {
+        "p99_within_1.5x_bare": result["p99_ratio_executor_over_bare"] <= 1.5,
+        "no_tick_compute_over_2ms": result["executor"]["compute_ms"]["over_2ms"] == 0,
+        "daemon_under_400MB": (result["daemon"]["rss_mb"] or 1e9) < 400,
+    }
+    return result

@@ -1,0 +1,262 @@
+"""`rmdb`: every user-facing command.
+
+    rmdb run [--config FILE] [--driver mock|can|serial]     the daemon
+    rmdb gesture NAME [--param k=v ...] [--wait]            play a gesture on the daemon
+    rmdb gesture --list                                     gestures and their parameters
+    rmdb stop                                               immediate safe hold
+    rmdb status [--json]                                    health, motion, tick statistics
+    rmdb robot info [--json]                                the robot description
+    rmdb robot check POSE.yaml [--json]                     collisions and limit violations
+    rmdb bench drivers [--json [OUT]]                       driver and collision benchmarks
+    rmdb bench executor [--seconds N] [--json [OUT]]        tick timing against a bare loop
+
+Exit codes: 0 success, 1 the command failed (the message says why), 2 bad usage,
+3 no daemon is running.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import sys
+from pathlib import Path
+
+from .errors import RmdbError
+
+EXIT_FAILED, EXIT_USAGE, EXIT_NO_DAEMON = 1, 2, 3
+LOG_FORMAT = "%(asctime)s %(levelname)-7s %(name)s: %(message)s"
+
+
+def _config(args):
+    from .config import load_config
+
+    return load_config(args.config or os.environ.get("RMDB_CONFIG"),
+                       driver=getattr(args, "driver", None))
+
+
+def _socket_path(args) -> Path:
+    if getattr(args, "socket", None):
+        return Path(args.socket)
+    return _config(args).control.socket_path
+
+
+def _emit_json(obj, dest: str) -> None:
+    text = json.dumps(obj, indent=2, default=lambda o: o.tolist() if hasattr(o, "tolist") else str(o))
+    if dest in (None, "-"):
+        print(text)
+    else:
+        from .atomic import atomic_write_text
+
+        atomic_write_text(dest, text + "\n")
+        print(f"wrote {dest}", file=sys.stderr)
+
+
+def _call(args, cmd: str, payload: dict | None = None) -> dict:
+    from .control import request
+
+    reply = request(_socket_path(args), cmd, payload)
+    if not reply.get("ok"):
+        err = reply.get("error", {})
+        raise RmdbError(f"daemon refused {cmd}: {err.get('message')} ({err.get('code')})")
+    return reply["result"]
+
+
+def _parse_value(text: str):
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError:
+        return text
+
+
+# ---- commands ----------------------------------------------------------------------------------
+def cmd_run(args) -> int:
+    from .runtime import run_daemon
+
+    cfg = _config(args)
+    logging.getLogger().setLevel(cfg.log_level)
+    return run_daemon(cfg)
+
+
+def cmd_gesture(args) -> int:
+    if args.list:
+        result = _call(args, "gestures")
+        if args.json:
+            _emit_json(result, args.json)
+            return 0
+        for g in result["gestures"]:
+            params = ", ".join(f"{k} [{p['min']}, {p['max']}] = {p['default']}"
+                               for k, p in g["parameters"].items())
+            print(f"{g['name']:<14} {g['layer']:<8} {g['description']}" + (f"\n{'':23}{params}" if params else ""))
+        for name, why in result.get("rejected", {}).items():
+            print(f"rejected {name}: {why}", file=sys.stderr)
+        return 0
+    if not args.name:
+        print("rmdb gesture: give a gesture NAME or --list", file=sys.stderr)
+        return EXIT_USAGE
+    params = {}
+    for item in args.param or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            print(f"rmdb gesture: --param expects key=value, got {item!r}", file=sys.stderr)
+            return EXIT_USAGE
+        params[key] = _parse_value(value)
+    result = _call(args, "gesture", {"name": args.name, "params": params, "wait": args.wait,
+                                     "layer": args.layer})
+    if args.json:
+        _emit_json(result, args.json)
+    else:
+        extra = f" -> {result['outcome']}" if "outcome" in result else ""
+        print(f"{result['gesture']} on {result['layer']} ({result['duration_s']:.2f} s) "
+              f"{json.dumps(result['params'])}{extra}")
+    return 0
+
+
+def cmd_stop(args) -> int:
+    _call(args, "stop")
+    print("holding")
+    return 0
+
+
+def cmd_status(args) -> int:
+    st = _call(args, "status")
+    if args.json:
+        _emit_json(st, args.json)
+        return 0
+    ex, drv = st["executor"], st["driver"]
+    layers = ", ".join(f"{k}={v or '-'}" for k, v in ex["layers"].items())
+    print(f"daemon pid {st['pid']}, up {st['uptime_s']:.0f} s, {st['rss_mb']:.0f} MB, clock {st['clock']}")
+    print(f"driver {drv['backend']}: {drv['state']}, {drv['frames_written']} frames written, "
+          f"{drv['frames_dropped']} dropped, {drv['errors']} errors"
+          + (f", last error: {drv['last_error']}" if drv["last_error"] else ""))
+    print(f"motion: {layers}" + (f"; HOLDING ({ex['hold_reason']})" if ex["holding"] else ""))
+    print(f"ticks {ex['ticks']} at {ex['rate_hz']:g} Hz, {ex['missed']} missed; lateness p50 "
+          f"{ex['lateness_ms']['p50']:.2f} ms p99 {ex['lateness_ms']['p99']:.2f} ms; compute p99 "
+          f"{ex['compute_ms']['p99']:.3f} ms; {ex['clamped_ticks']} clamped ticks")
+    return 0
+
+
+def cmd_robot(args) -> int:
+    from .robot import load_description
+    from .robot.collision import SelfCollisionChecker
+    from .robot.pose_file import check_pose, load_pose_file
+
+    robot = load_description(args.description or _config(args).robot_description)
+    if args.robot_cmd == "info":
+        info = {
+            "name": robot.name, "description": str(robot.path), "channels": robot.n_channels,
+            "model_dof": int(robot.model_channels.size),
+            "by_part": {p: int(robot.part_indices(p).size) for p in
+                        ("face", "neck", "torso", "arm_l", "arm_r", "hand_l", "hand_r")},
+            "links": len(robot.links), "checked_pairs": int(SelfCollisionChecker(robot).pairs.shape[0]),
+            "limits": [{"index": c.index, "name": c.name, "part": c.part, "unit": c.unit,
+                        "lower": c.lower, "upper": c.upper, "velocity": c.velocity,
+                        "neutral": c.neutral, "modelled": bool(c.index in set(robot.model_channels))}
+                       for c in robot.channels],
+        }
+        if args.json:
+            _emit_json(info, args.json)
+            return 0
+        print(f"{info['name']}: {info['channels']} channels, {info['model_dof']} model DOF, "
+              f"{info['links']} collision capsules, {info['checked_pairs']} checked pairs")
+        print("  " + ", ".join(f"{k} {v}" for k, v in info["by_part"].items()))
+        print(f"  {'#':>2} {'channel':<20}{'part':<8}{'unit':<5}{'lower':>7}{'upper':>7}{'vel/s':>7}"
+              f"{'neutral':>8}  model")
+        for c in info["limits"]:
+            print(f"  {c['index']:>2} {c['name']:<20}{c['part']:<8}{c['unit']:<5}{c['lower']:>7.2f}"
+                  f"{c['upper']:>7.2f}{c['velocity']:>7.1f}{c['neutral']:>8.2f}  "
+                  f"{'yes' if c['modelled'] else '-'}")
+        return 0
+    pose = load_pose_file(args.pose, robot)
+    report = check_pose(robot, pose)
+    if args.json:
+        _emit_json(report, args.json)
+    else:
+        for v in report["limit_violations"]:
+            print(f"limit: {v['channel']} = {v['value']:.3f} outside [{v['lower']}, {v['upper']}]")
+        for c in report["collisions"]:
+            print(f"collision: {c['links'][0]} / {c['links'][1]} ({-c['penetration_m'] * 1000:.1f} mm deep)")
+        print("ok: no collision, within limits" if report["ok"] else
+              f"{len(report['collisions'])} collisions, {len(report['limit_violations'])} limit violations")
+    return 0 if report["ok"] else EXIT_FAILED
+
+
+def cmd_bench(args) -> int:
+    if args.bench_cmd == "drivers":
+        from .bench.drivers_bench import run as bench
+        result = bench(seconds=args.seconds)
+    else:
+        from .bench.executor_bench import run as bench
+        result = bench(seconds=args.seconds, config_path=args.config)
+    _emit_json(result, args.json or "-")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="rmdb", description="rmdb-runtime: android gesture runtime")
+    p.add_argument("--config", help="config file (default: $RMDB_CONFIG or the shipped config.yaml)")
+    p.add_argument("--socket", help="control socket path (overrides the config)")
+    sub = p.add_subparsers(dest="cmd", required=True)
+
+    r = sub.add_parser("run", help="run the daemon")
+    r.add_argument("--driver", choices=["mock", "can", "serial"], help="override driver.name")
+    r.set_defaults(func=cmd_run)
+
+    g = sub.add_parser("gesture", help="play a gesture on the running daemon")
+    g.add_argument("name", nargs="?")
+    g.add_argument("--param", "-p", action="append", metavar="KEY=VALUE")
+    g.add_argument("--list", action="store_true", help="list gestures and their parameters")
+    g.add_argument("--layer", help="layer to play on (default: the gesture's own)")
+    g.add_argument("--wait", action="store_true", help="return when the gesture ends")
+    g.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    g.set_defaults(func=cmd_gesture)
+
+    s = sub.add_parser("stop", help="immediate safe hold")
+    s.set_defaults(func=cmd_stop)
+
+    st = sub.add_parser("status", help="daemon status")
+    st.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    st.set_defaults(func=cmd_status)
+
+    rb = sub.add_parser("robot", help="inspect the robot description")
+    rb.add_argument("--description", help="robot description YAML (default: from config)")
+    rsub = rb.add_subparsers(dest="robot_cmd", required=True)
+    ri = rsub.add_parser("info")
+    ri.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    rc = rsub.add_parser("check")
+    rc.add_argument("pose", help="YAML mapping channel -> value (unlisted channels neutral)")
+    rc.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    rb.set_defaults(func=cmd_robot)
+
+    b = sub.add_parser("bench", help="benchmarks (print JSON)")
+    bsub = b.add_subparsers(dest="bench_cmd", required=True)
+    bd = bsub.add_parser("drivers")
+    bd.add_argument("--seconds", type=float, default=3.0, help="per backend")
+    bd.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    be = bsub.add_parser("executor")
+    be.add_argument("--seconds", type=float, default=10.0)
+    be.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    b.set_defaults(func=cmd_bench)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    logging.basicConfig(stream=sys.stderr, level=logging.INFO, format=LOG_FORMAT)
+    args = build_parser().parse_args(argv)
+    from .control import NoDaemonError
+
+    try:
+        return args.func(args)
+    except NoDaemonError as exc:
+        print(f"rmdb: {exc}", file=sys.stderr)
+        return EXIT_NO_DAEMON
+    except RmdbError as exc:
+        print(f"rmdb: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
