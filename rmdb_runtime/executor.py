@@ -66,6 +66,7 @@ class PlayHandle:
         self.trajectory = trajectory
         self.layer = layer
         self.started_tick: int | None = None
+        self.blend_frames = 0  # length of the eq. 3.11 hand-over actually used
         self._future = asyncio.get_running_loop().create_future()
 
     @property
@@ -328,6 +329,9 @@ class Executor:
             m = min(self.config.blend_frames, frames.shape[0])
         old = lay.track
         if m > 0 and (old is not None or np.any(np.abs(frames[0] - self.position[ch]) > 1e-9)):
+            m = self._blend_length(ch, frames[0], m)
+            if m > frames.shape[0]:  # B shorter than the blend: it holds its last frame
+                frames = np.vstack([frames, np.repeat(frames[-1:], m - frames.shape[0], axis=0)])
             a = self._continuation(old, ch, m)
             frames[:m] = motion_graph_blend(a, frames[:m])
         if old is not None:
@@ -341,7 +345,16 @@ class Executor:
             rel.channels, rel.a = rel.channels[keep], rel.a[:, keep]
         lay.releases = [r for r in lay.releases if r.channels.size]
         handle.started_tick = self.tick_index
+        handle.blend_frames = m if m > 0 else 0
         lay.track = _Track(handle, ch, frames, traj.hold_end)
+
+    def _blend_length(self, ch: np.ndarray, b0: np.ndarray, m: int) -> int:
+        """m of eq. 3.11, lengthened when the poses are far apart: the blend weight's peak
+        slope is 1.5/m per frame, so m >= 1.5 * gap / (v_max * period) keeps the hand-over
+        within the velocity limits instead of leaving it to the clamp."""
+        gap = np.abs(b0 - self.position[ch]) / self.robot.velocity_limit[ch]
+        need = int(np.ceil(1.5 * float(gap.max(initial=0.0)) / self.period_s * 1.25))
+        return max(m, need)
 
     def _continuation(self, old: _Track | None, ch: np.ndarray, m: int) -> np.ndarray:
         """"A" of eq. 3.11 for channels ch: the outgoing track's next m frames, re-based on

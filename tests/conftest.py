@@ -1,0 +1,119 @@
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from rmdb_runtime.robot import DEFAULT_DESCRIPTION, load_description
+from rmdb_runtime.robot.collision import SelfCollisionChecker
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="session")
+def robot():
+    return load_description(DEFAULT_DESCRIPTION)
+
+
+@pytest.fixture(scope="session")
+def checker(robot):
+    c = SelfCollisionChecker(robot)
+    c.warm_up()
+    return c
+
+
+@pytest.fixture
+def socat_pair(tmp_path):
+    """A real pty pair from socat: (driver end, far end, restart(), kill())."""
+    if not shutil.which("socat"):
+        pytest.skip("socat is not installed (.ci/run installs it)")
+    a, b = tmp_path / "ttyA", tmp_path / "ttyB"
+    state = {}
+
+    def start():
+        state["proc"] = subprocess.Popen(
+            ["socat", f"pty,raw,echo=0,link={a}", f"pty,raw,echo=0,link={b}"],
+            stderr=subprocess.DEVNULL)
+        for _ in range(200):
+            if a.exists() and b.exists():
+                return
+            time.sleep(0.01)
+        raise RuntimeError("socat did not create the pty pair")
+
+    def kill():
+        p = state.get("proc")
+        if p and p.poll() is None:
+            p.terminate()
+            p.wait()
+        for _ in range(100):
+            if not a.exists():
+                break
+            time.sleep(0.01)
+
+    start()
+    yield a, b, start, kill
+    kill()
+
+
+def write_config(tmp_path: Path, **overrides) -> Path:
+    """A copy of the shipped config with absolute paths, a private socket and overrides
+    given as dotted keys: write_config(tmp, **{"driver.mock.record_path": "..."})."""
+    doc = yaml.safe_load((REPO / "config.yaml").read_text())
+    doc["robot"]["description"] = str(REPO / "database" / "robot.yaml")
+    doc["gestures"]["directory"] = str(REPO / "database" / "gestures")
+    for drv in ("can", "serial"):
+        doc["driver"][drv]["channel_map"] = str(REPO / "drivers" / "channel_map.yaml")
+    doc["control"]["socket_path"] = str(tmp_path / "control.sock")
+    for key, value in overrides.items():
+        node = doc
+        *parents, last = key.split(".")
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[last] = value
+    path = tmp_path / "config.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def rmdb(*args, timeout=30, check=False):
+    """Run the CLI as a user would (a subprocess)."""
+    return subprocess.run([sys.executable, "-m", "rmdb_runtime.cli", *args], capture_output=True,
+                          text=True, timeout=timeout, check=check, cwd=REPO)
+
+
+@pytest.fixture
+def daemon(tmp_path):
+    """A real `rmdb run` with the mock driver; yields (config path, process, tmp dir)."""
+    record = tmp_path / "record.npz"
+    cfg = write_config(tmp_path, **{"driver.mock.record_path": str(record)})
+    proc = subprocess.Popen([sys.executable, "-m", "rmdb_runtime.cli", "--config", str(cfg), "run"],
+                            cwd=REPO, stderr=subprocess.PIPE, text=True)
+    sock = tmp_path / "control.sock"
+    from rmdb_runtime.control import request
+
+    for _ in range(400):
+        if proc.poll() is not None:
+            raise RuntimeError(f"daemon exited early: {proc.stderr.read()}")
+        if sock.exists():
+            try:
+                request(sock, "ping", timeout_s=1)
+                break
+            except Exception:  # noqa: BLE001 - not ready yet
+                pass
+        time.sleep(0.05)
+    else:
+        proc.kill()
+        raise RuntimeError("daemon did not come up")
+    yield cfg, proc, tmp_path
+    if proc.poll() is None:
+        proc.kill()
+        proc.wait()
+
+
+def random_poses(robot, n, seed=0):
+    return np.random.default_rng(seed).uniform(robot.lower, robot.upper, (n, robot.n_channels))
