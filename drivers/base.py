@@ -83,6 +83,9 @@ class Driver(ABC):
     def read(self) -> np.ndarray | None:
         return None
 
+    def warm_up(self) -> None:
+        """Compile or prime whatever the first write would otherwise pay for (before ticking)."""
+
     def safe_stop(self, frame: np.ndarray) -> None:
         """Hold at `frame`. The default streams it once more; buses with a hold command use it."""
         if self._health.state != "closed":

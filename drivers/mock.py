@@ -97,6 +97,10 @@ class MockDriver(Driver):
         self.measured.append((t, self.position.copy()))
         return True
 
+    def warm_up(self) -> None:
+        integrate(self.position, self.velocity, self.command, self._lower, self._upper,
+                  self.rate_limit, self.time_constant_s, self.damping_ratio, 0.0, 1)
+
     def read(self) -> np.ndarray:
         self._advance(self.clock.now())
         return self.position.copy()

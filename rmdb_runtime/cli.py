@@ -32,13 +32,14 @@ LOG_FORMAT = "%(asctime)s %(levelname)-7s %(name)s: %(message)s"
 def _config(args):
     from .config import load_config
 
-    return load_config(args.config or os.environ.get("RMDB_CONFIG"),
-                       driver=getattr(args, "driver", None))
+    cfg = load_config(args.config or os.environ.get("RMDB_CONFIG"),
+                      driver=getattr(args, "driver", None))
+    if getattr(args, "socket", None):
+        cfg.control.socket_path = Path(args.socket).resolve()
+    return cfg
 
 
 def _socket_path(args) -> Path:
-    if getattr(args, "socket", None):
-        return Path(args.socket)
     return _config(args).control.socket_path
 
 
@@ -86,7 +87,8 @@ def cmd_gesture(args) -> int:
             _emit_json(result, args.json)
             return 0
         for g in result["gestures"]:
-            params = ", ".join(f"{k} [{p['min']}, {p['max']}] = {p['default']}"
+            fmt = (lambda v, p: f"{int(v)}" if p["integer"] else f"{v:g}")
+            params = ", ".join(f"{k} [{fmt(p['min'], p)}, {fmt(p['max'], p)}] = {fmt(p['default'], p)}"
                                for k, p in g["parameters"].items())
             print(f"{g['name']:<14} {g['layer']:<8} {g['description']}" + (f"\n{'':23}{params}" if params else ""))
         for name, why in result.get("rejected", {}).items():

@@ -48,6 +48,7 @@ class ControlServer:
         self.requests = 0
         self.errors = 0
         self._connections: set[asyncio.Task] = set()
+        self._owns_path = False  # only the daemon that bound the socket may remove it
 
     async def start(self) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True, mode=0o700)
@@ -61,6 +62,7 @@ class ControlServer:
                                                           limit=self.max_line_bytes + 1)
         finally:
             os.umask(old)
+        self._owns_path = True
         os.chmod(self.path, 0o600)
 
     async def close(self) -> None:
@@ -71,8 +73,10 @@ class ControlServer:
             with contextlib.suppress(Exception):
                 await self.server.wait_closed()
             self.server = None
-        with contextlib.suppress(FileNotFoundError):
-            self.path.unlink()
+        if self._owns_path:
+            with contextlib.suppress(FileNotFoundError):
+                self.path.unlink()
+            self._owns_path = False
 
     async def _serve(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         task = asyncio.current_task()

@@ -116,9 +116,9 @@ class _Track:
 class _Release:
     """Channels handed back: blend from their continuation to whatever lies below (eq. 3.12)."""
 
-    def __init__(self, channels, p, v, dt_s, n_frames):
+    def __init__(self, channels, p, v, dt_s, n_frames, lower, upper):
         self.channels = channels
-        self.a = decaying_extrapolation(p, v, dt_s, n_frames)
+        self.a = decaying_extrapolation(p, v, dt_s, n_frames, lower[channels], upper[channels])
         self.alpha = motion_graph_alpha(n_frames)
         self.k = 0
 
@@ -329,10 +329,7 @@ class Executor:
             m = min(self.config.blend_frames, frames.shape[0])
         old = lay.track
         if m > 0 and (old is not None or np.any(np.abs(frames[0] - self.position[ch]) > 1e-9)):
-            m = self._blend_length(ch, frames[0], m)
-            if m > frames.shape[0]:  # B shorter than the blend: it holds its last frame
-                frames = np.vstack([frames, np.repeat(frames[-1:], m - frames.shape[0], axis=0)])
-            a = self._continuation(old, ch, m)
+            m, a, frames = self._fit_blend(old, ch, frames, m)
             frames[:m] = motion_graph_blend(a, frames[:m])
         if old is not None:
             old.handle._finish("interrupted")
@@ -348,19 +345,11 @@ class Executor:
         handle.blend_frames = m if m > 0 else 0
         lay.track = _Track(handle, ch, frames, traj.hold_end)
 
-    def _blend_length(self, ch: np.ndarray, b0: np.ndarray, m: int) -> int:
-        """m of eq. 3.11, lengthened when the poses are far apart: the blend weight's peak
-        slope is 1.5/m per frame, so m >= 1.5 * gap / (v_max * period) keeps the hand-over
-        within the velocity limits instead of leaving it to the clamp."""
-        gap = np.abs(b0 - self.position[ch]) / self.robot.velocity_limit[ch]
-        need = int(np.ceil(1.5 * float(gap.max(initial=0.0)) / self.period_s * 1.25))
-        return max(m, need)
-
     def _continuation(self, old: _Track | None, ch: np.ndarray, m: int) -> np.ndarray:
         """"A" of eq. 3.11 for channels ch: the outgoing track's next m frames, re-based on
         the commanded state, or a decaying extrapolation of the commanded velocity."""
         p, v = self.position[ch], self.velocity[ch]
-        a = decaying_extrapolation(p, v, self.period_s, m)
+        a = decaying_extrapolation(p, v, self.period_s, m, self.lower[ch], self.upper[ch])
         if old is not None and old.cursor > 0:
             nxt = old.upcoming(m)
             if nxt is not None:
@@ -369,12 +358,55 @@ class Executor:
                 for j, c in enumerate(ch):
                     if c in cols:
                         a[:, j] = nxt[:, cols[c]] - prev[cols[c]] + p[j]
-        return a
+        # re-basing can push the continuation past a limit; the blend must not follow it there
+        return np.clip(a, self.lower[ch], self.upper[ch])
+
+    def _fit_blend(self, old, ch, frames, m):
+        """Choose m of eq. 3.11 so the blend respects the velocity limits.
+
+        C'_k = alpha'(A - B) + alpha A' + (1 - alpha) B', and |alpha'| <= 1.5/m per frame, so
+        m >= 1.5 |A - B| / ((v_max - max(|A'|, |B'|)) * period) keeps |C'| within v_max. A and B
+        change with m, hence a few fixed-point rounds (the configured m is the minimum).
+        """
+        for _ in range(6):
+            frames, a = self._blend_inputs(old, ch, frames, m)
+            need = self._frames_needed(ch, a, frames[:m])
+            if need <= m:
+                return m, a, frames
+            m = need
+        frames, a = self._blend_inputs(old, ch, frames, m)
+        return m, a, frames
+
+    def _blend_inputs(self, old, ch, frames, m):
+        if m > frames.shape[0]:  # B shorter than the blend: it holds its last frame
+            frames = np.vstack([frames, np.repeat(frames[-1:], m - frames.shape[0], axis=0)])
+        return frames, self._continuation(old, ch, m)
+
+    def _frames_needed(self, ch, a: np.ndarray, b: np.ndarray) -> int:
+        vmax = self.robot.velocity_limit[ch]
+        gap = np.abs(a - b).max(axis=0)
+        step = lambda x: np.abs(np.diff(x, axis=0, prepend=x[:1])).max(axis=0)  # noqa: E731
+        v_ab = np.maximum(np.maximum(step(a), step(b)),
+                          np.abs(a[0] - self.position[ch])) / self.period_s
+        slack = np.maximum(vmax - v_ab, 0.25 * vmax)
+        return int(np.ceil((1.5 * gap / (slack * self.period_s)).max(initial=0.0)))
+
+    def _release_for(self, ch: np.ndarray, p: np.ndarray, v: np.ndarray) -> _Release:
+        """Hand channels back to the layers below over handback_s, or longer when the base
+        pose is far or the channels are moving fast (same bound as _fit_blend)."""
+        n = max(1, int(round(self.config.handback_s * self.config.rate_hz)))
+        for _ in range(6):
+            rel = _Release(ch, p, v, self.period_s, n, self.lower, self.upper)
+            below = np.broadcast_to(self._base_from[ch], rel.a.shape)
+            need = self._frames_needed(ch, rel.a, below)
+            if need <= n:
+                break
+            n = need
+        return rel
 
     def _release(self, lay: _Layer, channels: np.ndarray) -> None:
-        n = max(1, int(round(self.config.handback_s * self.config.rate_hz)))
-        lay.releases.append(_Release(channels, self.position[channels], self.velocity[channels],
-                                     self.period_s, n))
+        lay.releases.append(self._release_for(channels, self.position[channels],
+                                              self.velocity[channels]))
 
     def _cancel(self, handle: PlayHandle) -> None:
         lay = self.layers[handle.layer]
@@ -412,10 +444,9 @@ class Executor:
             if not tr.hold_end:
                 lay.track = None
                 # hand back from the value just composed, so the blend starts where we are
-                n = max(1, int(round(self.config.handback_s * self.config.rate_hz)))
                 v = (tr.frames[-1] - tr.frames[-2]) * self.config.rate_hz if tr.frames.shape[0] > 1 \
                     else np.zeros(tr.channels.size)
-                rel = _Release(tr.channels, tr.frames[-1], v, self.period_s, n)
+                rel = self._release_for(tr.channels, tr.frames[-1], v)
                 lay.releases.append(rel)
                 self._next_queued(lay)
 

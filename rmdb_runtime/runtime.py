@@ -62,6 +62,7 @@ class Runtime:
         for sig in (signal.SIGTERM, signal.SIGINT):
             loop.add_signal_handler(sig, self._on_signal, sig)
         self.driver.open()
+        self.driver.warm_up()  # numba kernels compile (or load from cache) before the first tick
         try:
             await self.control.start()
             async with asyncio.TaskGroup() as tg:
@@ -136,7 +137,7 @@ class Runtime:
         previous = self.executor.current()["layers"].get(layer)
         handle = self.executor.play(traj, layer)
         result = {"gesture": traj.name, "layer": layer, "params": traj.params,
-                  "duration_s": traj.duration_s, "replaces": previous,
+                  "duration_s": traj.duration_s + traj.approach_s, "replaces": previous,
                   "queued": handle.started_tick is None}
         if args.get("wait"):
             result["outcome"] = await handle.wait()

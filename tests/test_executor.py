@@ -93,6 +93,17 @@ def _vel(frames):
     return np.diff(frames, axis=0) * 30
 
 
+def _norm_acc(robot, frames):
+    """Per-tick velocity change of each channel as a fraction of its velocity limit."""
+    return np.abs(np.diff(_vel(frames), axis=0)) / robot.velocity_limit
+
+
+def _alone(robot, lib, name):
+    clock, driver, ex = make(robot)
+    ex.play(lib.synthesize(name))
+    return np.array([ex.tick() for _ in range(150)])
+
+
 @settings(max_examples=25, deadline=None)
 @given(st.integers(min_value=1, max_value=80), st.sampled_from(["SPREAD_BOTH", "BOW", "YES", "NO"]))
 def test_interrupt_at_any_tick_is_position_and_velocity_continuous(robot, at_tick, nxt):
@@ -106,12 +117,14 @@ def test_interrupt_at_any_tick_is_position_and_velocity_continuous(robot, at_tic
         frames += [ex.tick() for _ in range(150)]
         f = np.array(frames)
         v = _vel(f)
-        acc = np.abs(np.diff(v, axis=0))
-        # velocity stays within limits (the clamp guarantees it) ...
+        # velocity stays within limits, and the clamp never had to act: the blend length is
+        # chosen so the hand-over itself respects the limits (eq. 3.11 with m fitted)
         assert np.all(np.abs(v) <= robot.velocity_limit + 1e-9)
-        # ... and the hand-over adds no velocity jump beyond what the gestures themselves have
-        window = acc[max(0, at_tick - 2):at_tick + 12].max()
-        assert window <= 0.35 * robot.velocity_limit.max()
+        assert ex.stats.clamped_ticks == 0
+        # no velocity jump beyond what the gestures themselves contain (per channel, / v_max)
+        own = max(_norm_acc(robot, _alone(robot, lib, n)).max() for n in ("BYEBYE", nxt))
+        window = _norm_acc(robot, f)[max(0, at_tick - 2):at_tick + second.blend_frames + 2]
+        assert window.max() <= 1.25 * own
         assert first.outcome == "interrupted"
         # after the blend the executor follows the new gesture exactly
         traj = second.trajectory
@@ -125,10 +138,11 @@ def test_interrupt_at_any_tick_is_position_and_velocity_continuous(robot, at_tic
 
 
 @settings(max_examples=40, deadline=None)
-@given(arrays(np.float64, (12, 42), elements=st.floats(-10, 10, allow_nan=False)))
-def test_every_frame_is_clamped_to_position_and_velocity_limits(robot, raw):
+@given(arrays(np.float64, (12, 42), elements=st.floats(-10, 10, allow_nan=False)),
+       st.sampled_from([0, 10]))
+def test_every_frame_is_clamped_to_position_and_velocity_limits(robot, raw, blend_frames):
     async def main():
-        clock, driver, ex = make(robot)
+        clock, driver, ex = make(robot, blend_frames=blend_frames)
         ex.play(Trajectory("wild", np.arange(13, 42), raw[:, 13:], 30.0))
         ex.play(Trajectory("wild-face", robot.indices(["brow_l", "mouth_open"]), raw[:, :2], 30.0), "face")
         prev = ex.position.copy()
@@ -139,8 +153,10 @@ def test_every_frame_is_clamped_to_position_and_velocity_limits(robot, raw):
             prev = f
         sent = driver.recording()["commanded"]
         assert np.all(sent >= robot.lower - 1e-12) and np.all(sent <= robot.upper + 1e-12)
-        if np.any(raw[:, 13:] > robot.upper[13:]) or np.any(raw[:, 13:] < robot.lower[13:]):
-            assert ex.stats.clamped_ticks > 0
+        body = raw[:, 13:]
+        if blend_frames == 0 and (np.any(body > robot.upper[13:]) or np.any(body < robot.lower[13:])):
+            # without a blend the raw frames reach the clamp directly: it must act and count
+            assert ex.stats.clamped_ticks > 0 and ex.stats.clamp_position > 0
 
     run(main())
 

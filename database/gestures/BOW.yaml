@@ -1,5 +1,5 @@
 name: BOW
-description: Bow (Table 3.2 #4)
+description: "Bow (Table 3.2 #4)"
 layer: gesture
 source: authored keyframes
 parameters:

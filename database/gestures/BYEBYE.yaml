@@ -1,5 +1,5 @@
 name: BYEBYE
-description: Wave the left hand several times (Table 3.2 #9)
+description: "Wave the left hand several times (Table 3.2 #9)"
 layer: gesture
 source: authored keyframes
 parameters:

@@ -1,7 +1,7 @@
 # Look toward (phi, theta): yaw left-positive, pitch up-positive (Table 3.2 #1, Fig. 4.12 range).
 # Head and eyes share the gaze angle; the full head-eye model of appendix B comes with gaze.
 name: GAZE
-description: Gaze at a speaker (Table 3.2 #1)
+description: "Gaze at a speaker (Table 3.2 #1)"
 layer: gaze
 source: authored keyframes
 hold_end: true

@@ -1,5 +1,5 @@
 name: "NO"    # quoted: YAML reads a bare NO as false
-description: Shake the head (Table 3.2 #3)
+description: "Shake the head (Table 3.2 #3)"
 layer: gesture
 source: authored keyframes
 parameters:

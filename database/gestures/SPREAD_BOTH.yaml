@@ -1,5 +1,5 @@
 name: SPREAD_BOTH
-description: Spread both arms widely (Table 3.2 #16)
+description: "Spread both arms widely (Table 3.2 #16)"
 layer: gesture
 source: authored keyframes
 parameters:

@@ -2,7 +2,7 @@
 # Pose values are offsets from the neutral pose (rad); a string value names a parameter,
 # optionally scaled: "phi", "-theta", "0.5*l".
 name: "YES"   # quoted: YAML reads a bare YES as true
-description: Nod several times (Table 3.2 #2)
+description: "Nod several times (Table 3.2 #2)"
 layer: gesture
 source: authored keyframes
 parameters:

@@ -19,14 +19,26 @@ def motion_graph_blend(a_frames: np.ndarray, b_frames: np.ndarray) -> np.ndarray
     return alpha * a_frames + (1.0 - alpha) * b_frames
 
 
-def decaying_extrapolation(p: np.ndarray, v: np.ndarray, dt_s: float, m: int) -> np.ndarray:
-    """m frames continuing position p with velocity v that decays linearly to zero by frame m.
+def decaying_extrapolation(p: np.ndarray, v: np.ndarray, dt_s: float, m: int,
+                           lower: np.ndarray | None = None,
+                           upper: np.ndarray | None = None) -> np.ndarray:
+    """m frames continuing position p with velocity v that decays linearly to zero.
 
     Used as the "A" continuation when the outgoing motion has no frames left (or never had
-    that DOF): it keeps the commanded velocity continuous at the start of a blend.
+    that DOF): it keeps the commanded velocity continuous at the start of a blend. The decay
+    takes m frames, or fewer where coasting that long would cross a limit (stopping distance
+    v dt m_d / 2 must fit in the room left), so the continuation never needs clipping.
     """
+    m_d = np.full(p.shape, float(m))
+    if lower is not None and upper is not None:
+        room = np.where(v > 0, upper - p, p - lower)
+        speed = np.abs(v) * dt_s
+        with np.errstate(divide="ignore", invalid="ignore"):
+            fit = np.where(speed > 0, 2.0 * np.maximum(room, 0.0) / speed, np.inf)
+        m_d = np.clip(np.minimum(m_d, fit), 1e-9, None)
     k = np.arange(1, m + 1, dtype=float)[:, None]
-    return p[None] + v[None] * dt_s * (k - k * k / (2.0 * m))
+    kk = np.minimum(k, m_d[None])
+    return p[None] + v[None] * dt_s * (kk - kk * kk / (2.0 * m_d[None]))
 
 
 def min_jerk(s: np.ndarray) -> np.ndarray:
