@@ -117,3 +117,61 @@ def daemon(tmp_path):
 
 def random_poses(robot, n, seed=0):
     return np.random.default_rng(seed).uniform(robot.lower, robot.upper, (n, robot.n_channels))
+
+
+def _free_port():
+    import socket as _s
+
+    with _s.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class RedisServer:
+    """A real redis-server on a free loopback port, owned by the test (can stop/restart)."""
+
+    def __init__(self, tmp_path):
+        if not shutil.which("redis-server"):
+            pytest.skip("redis-server is not installed (.ci/run installs it)")
+        self.port = _free_port()
+        self.dir = tmp_path
+        self.proc = None
+        self.url = f"redis://127.0.0.1:{self.port}/0"
+
+    def start(self):
+        self.proc = subprocess.Popen(
+            ["redis-server", "--port", str(self.port), "--bind", "127.0.0.1", "--save", "",
+             "--appendonly", "no", "--dir", str(self.dir)], stdout=subprocess.DEVNULL)
+        import socket as _s
+
+        for _ in range(200):
+            try:
+                with _s.create_connection(("127.0.0.1", self.port), timeout=0.2):
+                    return self
+            except OSError:
+                time.sleep(0.02)
+        raise RuntimeError("redis-server did not start")
+
+    def stop(self):
+        if self.proc and self.proc.poll() is None:
+            self.proc.terminate()
+            self.proc.wait()
+
+
+@pytest.fixture
+def redis_server(tmp_path):
+    server = RedisServer(tmp_path).start()
+    yield server
+    server.stop()
+
+
+@pytest.fixture(scope="session")
+def redis_url(tmp_path_factory):
+    """RMDB_REDIS_URL when CI started a server, else a private one for the session."""
+    url = os.environ.get("RMDB_REDIS_URL")
+    if url:
+        yield url
+        return
+    server = RedisServer(tmp_path_factory.mktemp("redis")).start()
+    yield server.url
+    server.stop()
