@@ -47,5 +47,26 @@ control:
 gestures:
   directory: database/gestures
 
+kv:                           # the shared key-value store (thesis 5.3.1)
+  backend: memory             # memory | redis
+  url: redis://127.0.0.1:6379/0
+  namespace: actroid1         # this robot's keys; several robots can share one Redis
+  snapshot_path: null         # memory backend: JSON snapshot written atomically, reloaded at start
+
+rules:                        # episode rules (thesis 5.3.2, appendix C)
+  directory: rules            # hot-reloaded: edits take effect within poll_s
+  poll_s: 0.25
+  idle_s: 8.0                 # nobody spoke for this long: action rules (idle gaze, ...) fire
+  parametric: true            # false: gestures at default parameters (the thesis' NP systems)
+  language: en                # stop-word list of the keyword scorer
+  fallback_sentence: "Can you say it one more time, please?"
+  robot_name: Actroid         # written to robot.name at start unless already set
+  locations:                  # places rules point at, robot frame (x left, y up, z forward), m
+    bathroom: [1.6, 0.9, 0.8]
+    exit: [-1.8, 1.0, 1.2]
+    reception: [0.3, 0.8, 2.5]
+    elevator: [-1.0, 1.0, 2.0]
+
 logging:
   level: INFO
+  interactions_path: ~/.cache/rmdb/interactions.jsonl   # one JSON line per interaction

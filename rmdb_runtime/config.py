@@ -68,6 +68,60 @@ CONTROL_SCHEMA = {
 }
 
 
+KV_SCHEMA = {
+    "backend": (str, "memory", lambda v: None if v in ("memory", "redis") else "must be 'memory' or 'redis'"),
+    "url": (str, "redis://127.0.0.1:6379/0", None),
+    "namespace": (str, "actroid1", lambda v: None if v and ":" not in v else "must be non-empty, without ':'"),
+    "snapshot_path": (str, None, None),
+}
+
+
+def _locations_check(v):
+    if not isinstance(v, dict):
+        return "must map names to [x, y, z]"
+    for name, loc in v.items():
+        if not (isinstance(loc, list) and len(loc) == 3
+                and all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in loc)):
+            return f"{name}: expected [x, y, z] in metres"
+    return None
+
+
+RULES_SCHEMA = {
+    "directory": (str, "rules", None),
+    "poll_s": (float, 0.25, _positive),
+    "idle_s": (float, 8.0, _positive),
+    "parametric": (bool, True, None),
+    "language": (str, "en", None),
+    "fallback_sentence": (str, "Can you say it one more time, please?", None),
+    "robot_name": (str, "Actroid", None),
+    "locations": (dict, {}, _locations_check),
+}
+LOG_SCHEMA = {
+    "level": (str, "INFO", lambda x: None if x.upper() in LOG_LEVELS else f"must be one of {LOG_LEVELS}"),
+    "interactions_path": (str, None, None),
+}
+
+
+@dataclass
+class KVConfig:
+    backend: str = "memory"
+    url: str = "redis://127.0.0.1:6379/0"
+    namespace: str = "actroid1"
+    snapshot_path: Path | None = None
+
+
+@dataclass
+class RulesConfig:
+    directory: Path = Path("rules")
+    poll_s: float = 0.25
+    idle_s: float = 8.0
+    parametric: bool = True
+    language: str = "en"
+    fallback_sentence: str = "Can you say it one more time, please?"
+    robot_name: str = "Actroid"
+    locations: dict = field(default_factory=dict)
+
+
 @dataclass
 class ControlConfig:
     socket_path: Path
@@ -85,6 +139,9 @@ class Config:
     control: ControlConfig
     gestures_directory: Path
     log_level: str = "INFO"
+    kv: KVConfig = field(default_factory=KVConfig)
+    rules: RulesConfig = field(default_factory=RulesConfig)
+    interactions_path: Path | None = None
     raw: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -162,6 +219,9 @@ class _Validator:
         elif typ is list:
             if not isinstance(v, list):
                 raise self.error(keys, f"expected a list, got {v!r}")
+        elif typ is dict:
+            if not isinstance(v, dict):
+                raise self.error(keys, f"expected a mapping, got {v!r}")
         if check is not None and (msg := check(v)):
             raise self.error(keys, f"{msg} (got {v!r})")
         return v
@@ -192,7 +252,7 @@ def load_config(path: str | os.PathLike | None = None, driver: str | None = None
     if not isinstance(doc, dict):
         raise ConfigError(f"{path}: expected a mapping at the top level")
     v = _Validator(path, text)
-    known = {"robot", "clock", "executor", "driver", "control", "gestures", "logging"}
+    known = {"robot", "clock", "executor", "driver", "control", "gestures", "logging", "kv", "rules"}
     for k in doc:
         if k not in known:
             raise v.error((str(k),), f"unknown section (known: {', '.join(sorted(known))})")
@@ -225,8 +285,12 @@ def load_config(path: str | os.PathLike | None = None, driver: str | None = None
 
     control = v.section(doc, ("control",), CONTROL_SCHEMA)
     gestures = v.section(doc, ("gestures",), {"directory": (str, "database/gestures", None)})
-    logging_ = v.section(doc, ("logging",), {
-        "level": (str, "INFO", lambda x: None if x.upper() in LOG_LEVELS else f"must be one of {LOG_LEVELS}")})
+    logging_ = v.section(doc, ("logging",), LOG_SCHEMA)
+    kv = v.section(doc, ("kv",), KV_SCHEMA)
+    kv["snapshot_path"] = _resolve(base, kv["snapshot_path"])
+    rules = v.section(doc, ("rules",), RULES_SCHEMA)
+    rules["directory"] = _resolve(base, rules["directory"])
+    rules["locations"] = {k: tuple(float(c) for c in loc) for k, loc in rules["locations"].items()}
 
     return Config(
         path=path,
@@ -238,5 +302,8 @@ def load_config(path: str | os.PathLike | None = None, driver: str | None = None
         control=ControlConfig(_resolve(base, control["socket_path"]), control["max_line_bytes"]),
         gestures_directory=_resolve(base, gestures["directory"]),
         log_level=logging_["level"].upper(),
+        kv=KVConfig(**kv),
+        rules=RulesConfig(**rules),
+        interactions_path=_resolve(base, logging_["interactions_path"]),
         raw=doc,
     )

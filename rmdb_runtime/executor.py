@@ -67,7 +67,10 @@ class PlayHandle:
         self.layer = layer
         self.started_tick: int | None = None
         self.blend_frames = 0  # length of the eq. 3.11 hand-over actually used
-        self._future = asyncio.get_running_loop().create_future()
+        self.first_frame_s: float | None = None  # clock time of its first commanded frame
+        loop = asyncio.get_running_loop()
+        self._future = loop.create_future()
+        self._first_frame = loop.create_future()
 
     @property
     def name(self) -> str:
@@ -83,6 +86,18 @@ class PlayHandle:
     def _finish(self, outcome: str) -> None:
         if not self._future.done():
             self._future.set_result(outcome)
+        if not self._first_frame.done():  # never started: wake whoever waits for the start
+            self._first_frame.set_result(None)
+
+    def _started(self, t: float) -> None:
+        if self.first_frame_s is None:
+            self.first_frame_s = t
+            if not self._first_frame.done():
+                self._first_frame.set_result(t)
+
+    async def wait_started(self) -> float | None:
+        """Clock time of the first frame of this track (None if it ended without starting)."""
+        return await asyncio.shield(self._first_frame)
 
     def cancel(self) -> None:
         self._executor._cancel(self)
@@ -438,6 +453,8 @@ class Executor:
             out[tr.channels] = tr.frames[-1]
             return
         out[tr.channels] = tr.frames[tr.cursor]
+        if tr.cursor == 0:
+            tr.handle._started(self.clock.now())
         tr.cursor += 1
         if tr.finished:
             tr.handle._finish("completed")

@@ -1,8 +1,11 @@
 """The daemon: builds every component from config and runs them in one asyncio TaskGroup.
 
-Owned tasks: the executor's tick loop, the control socket server, and the virtual clock's
-pump when the clock is virtual. SIGTERM/SIGINT ease the robot to neutral, then everything
-shuts down in order (tasks, driver, socket). A second signal during the ease holds at once.
+Owned tasks: the executor's tick loop, the rule watcher (hot reload), the selector loop
+(events -> rules -> performer), the idle timer, and the virtual clock's pump when the clock
+is virtual; the control socket serves beside them. A component that crashes is logged and
+restarted with backoff while the rest keep running. SIGTERM/SIGINT ease the robot to
+neutral, then everything shuts down in order (tasks, driver, KV, socket). A second signal
+during the ease holds at once.
 """
 
 from __future__ import annotations
@@ -18,9 +21,15 @@ from drivers import make_driver
 from .clock import VirtualClock, make_clock
 from .config import Config
 from .control import ControlServer, RequestError
+from .dialogue import SilentSpeech
 from .executor import Executor
 from .gesture_library import GestureLibrary
+from .keywords import extract_keywords
+from .kv import KVError, open_store
+from .performer import Performer
 from .robot import load_description
+from .rules import Person, RuleSet
+from .selector import Event, InteractionLog, Selector
 
 log = logging.getLogger("rmdb.runtime")
 
@@ -45,6 +54,17 @@ class Runtime:
         self.driver = make_driver(config.driver_name, self.robot, config.driver, clock=self.clock)
         self.executor = Executor(self.robot, self.driver, self.clock, config.executor)
         self.library = GestureLibrary(self.robot, config.gestures_directory, config.executor.rate_hz)
+        self.ruleset = RuleSet(config.rules.directory)
+        self.speech = SilentSpeech(self.clock)
+        self.performer = Performer(self.executor, self.library, self.speech, self.clock,
+                                   parametric=config.rules.parametric)
+        self.interaction_log = InteractionLog(config.interactions_path)
+        self.kv = None  # opened in run(): it may need the network
+        self.selector: Selector | None = None
+        self.people: dict[str, Person] = {}
+        self.events: asyncio.Queue = asyncio.Queue()
+        self.last_event_s = self.clock.now()
+        self.restarts: dict[str, int] = {}
         self.control = ControlServer(config.control.socket_path, {
             "ping": self._ping,
             "status": self._status,
@@ -52,7 +72,11 @@ class Runtime:
             "gestures": self._gestures,
             "stop": self._stop,
             "shutdown": self._shutdown_cmd,
+            "hear": self._hear,
+            "person": self._person,
+            "rules": self._rules_status,
         }, config.control.max_line_bytes)
+        self.clock_speed = 1.0  # virtual clock only: how much faster than real time
         self.started_s = time.monotonic()
         self._shutdown = asyncio.Event()
         self._signals = 0
@@ -61,18 +85,35 @@ class Runtime:
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGTERM, signal.SIGINT):
             loop.add_signal_handler(sig, self._on_signal, sig)
+        kvc = self.config.kv
+        self.kv = await open_store(kvc.backend, kvc.namespace, url=kvc.url,
+                                   snapshot_path=kvc.snapshot_path, check=False)
+        try:
+            if await self.kv.get("robot.name") is None:
+                await self.kv.set("robot.name", self.config.rules.robot_name)
+        except KVError as exc:
+            log.error("KV store not reachable at start (%s); continuing, it reconnects on use", exc)
+        self.selector = Selector(self.ruleset, self.kv, self.performer, self.clock,
+                                 self.interaction_log, self.config.rules.locations,
+                                 self.config.rules.fallback_sentence)
         self.driver.open()
         self.driver.warm_up()  # numba kernels compile (or load from cache) before the first tick
         try:
             await self.control.start()
             async with asyncio.TaskGroup() as tg:
-                tasks = [tg.create_task(self.executor.run(), name="executor")]
+                tasks = [tg.create_task(self._supervise("executor", self.executor.run), name="executor"),
+                         tg.create_task(self._supervise("rule-watcher", self._watch_rules), name="rules"),
+                         tg.create_task(self._supervise("selector", self._select_loop), name="selector"),
+                         tg.create_task(self._supervise("idle-timer", self._idle_loop), name="idle")]
                 if isinstance(self.clock, VirtualClock):
-                    tasks.append(tg.create_task(self.clock.run(speed=1.0), name="virtual-clock"))
+                    tasks.append(tg.create_task(self.clock.run(speed=self.clock_speed), name="virtual-clock"))
                 log.info("ready: driver %s, %d gestures, control socket %s",
                          self.config.driver_name, len(self.library.names()), self.control.path)
                 await self._shutdown.wait()
                 await self.control.close()  # no new commands while we ease out
+                for t in tasks[1:4]:  # rules, selector, idle: nothing new starts from here
+                    t.cancel()
+                self.performer.interrupt()
                 if self._signals < 2:
                     log.info("shutting down: easing to the neutral pose")
                     ease = asyncio.ensure_future(self.executor.ease_to_neutral())
@@ -87,12 +128,56 @@ class Runtime:
         finally:
             await self.control.close()
             self.driver.close()
+            await self.kv.close()
             for sig in (signal.SIGTERM, signal.SIGINT):
                 loop.remove_signal_handler(sig)
         s = self.executor.status()
         log.info("stopped after %d ticks (%d missed, %d clamped)", s["ticks"], s["missed"],
                  s["clamped_ticks"])
         return 0
+
+    async def _supervise(self, name: str, factory) -> None:
+        """Run factory(); if it raises, log it and start it again with backoff (0.1 s .. 5 s)."""
+        backoff = 0.1
+        while True:
+            try:
+                await factory()
+                return
+            except asyncio.CancelledError:
+                raise
+            except Exception:  # noqa: BLE001 - one component's bug must not stop the robot
+                self.restarts[name] = self.restarts.get(name, 0) + 1
+                log.exception("%s crashed; restarting in %.1f s", name, backoff)
+                await asyncio.sleep(backoff)
+                backoff = min(backoff * 2.0, 5.0)
+
+    async def _watch_rules(self) -> None:
+        while True:
+            await self.clock.sleep(self.config.rules.poll_s)
+            await asyncio.to_thread(self.ruleset.poll)
+
+    async def _select_loop(self) -> None:
+        while True:
+            event, reply = await self.events.get()
+            try:
+                record = await self.selector.handle(event)
+            except BaseException as exc:
+                if reply is not None and not reply.done():
+                    reply.set_exception(exc if isinstance(exc, Exception) else RuntimeError("cancelled"))
+                raise
+            if reply is not None and not reply.done():
+                reply.set_result(record)
+
+    async def _idle_loop(self) -> None:
+        idle_s = self.config.rules.idle_s
+        while True:
+            await self.clock.sleep_until(self.last_event_s + idle_s)
+            if self.clock.now() - self.last_event_s >= idle_s and not self.performer.busy():
+                self.submit(Event("idle", self.clock.now(), people=tuple(self.people.values())))
+
+    def submit(self, event: Event, reply: asyncio.Future | None = None) -> None:
+        self.last_event_s = self.clock.now()
+        self.events.put_nowait((event, reply))
 
     def _on_signal(self, sig) -> None:
         self._signals += 1
@@ -109,6 +194,10 @@ class Runtime:
 
     async def _status(self, args: dict) -> dict:
         return {
+            "rules": {"loaded": len(self.ruleset.rules()), "errors": len(self.ruleset.errors),
+                      "interactions": self.selector.count if self.selector else 0,
+                      "rule_errors": self.selector.rule_errors if self.selector else 0},
+            "restarts": dict(self.restarts),
             "pid": os.getpid(),
             "uptime_s": time.monotonic() - self.started_s,
             "config": str(self.config.path),
@@ -143,6 +232,61 @@ class Runtime:
             result["outcome"] = await handle.wait()
         return result
 
+    async def _hear(self, args: dict) -> dict:
+        """An utterance as if recognised: {"sentence": str, "speaker_at": [x, y, z], "speaker": id}."""
+        sentence = args.get("sentence")
+        if not isinstance(sentence, str) or not sentence.strip():
+            raise RequestError("bad_params", "'sentence' must be a non-empty string")
+        speaker = None
+        at = args.get("speaker_at")
+        sid = args.get("speaker", "speaker")
+        if not isinstance(sid, str):
+            raise RequestError("bad_params", "'speaker' must be a string id")
+        if at is not None:
+            speaker = Person(sid, _position(at))
+            new = sid not in self.people
+            self.people[sid] = speaker
+            if new:
+                await self._publish_people()
+        elif sid in self.people:
+            speaker = self.people[sid]
+        event = Event("utterance", self.clock.now(), sentence=sentence,
+                      keywords=extract_keywords(sentence, self.config.rules.language),
+                      speaker=speaker, people=tuple(self.people.values()))
+        reply = asyncio.get_running_loop().create_future()
+        self.submit(event, reply)
+        return await reply if args.get("wait", True) else {"queued": True}
+
+    async def _person(self, args: dict) -> dict:
+        """{"id": str, "at": [x, y, z]} arrives or moves; {"id": str, "leave": true} leaves."""
+        pid = args.get("id")
+        if not isinstance(pid, str) or not pid:
+            raise RequestError("bad_params", "'id' must be a non-empty string")
+        if args.get("leave"):
+            self.people.pop(pid, None)
+            await self._publish_people()
+            return {"people": len(self.people)}
+        person = Person(pid, _position(args.get("at")))
+        arrived = pid not in self.people
+        self.people[pid] = person
+        await self._publish_people()
+        if arrived:
+            self.submit(Event("arrival", self.clock.now(), people=tuple(self.people.values()),
+                              newcomer=person, speaker=person))
+        return {"people": len(self.people), "arrived": arrived}
+
+    async def _publish_people(self) -> None:
+        try:
+            await self.kv.set_json("people", [{"id": p.id, "position_m": list(p.position_m)}
+                                             for p in self.people.values()])
+        except KVError as exc:
+            log.error("people not published: %s", exc)
+
+    async def _rules_status(self, args: dict) -> dict:
+        return {"rules": [n for n in (r.__class__.__name__ for r in self.ruleset.rules())],
+                "errors": {str(k): v for k, v in self.ruleset.errors.items()},
+                "generation": self.ruleset.generation}
+
     async def _stop(self, args: dict) -> dict:
         self.executor.stop("stop command")
         return {"holding": True}
@@ -151,6 +295,13 @@ class Runtime:
         self._signals = max(self._signals, 1)
         self._shutdown.set()
         return {"shutting_down": True}
+
+
+def _position(value) -> tuple[float, float, float]:
+    if not (isinstance(value, (list, tuple)) and len(value) == 3
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
+        raise RequestError("bad_params", f"position must be [x, y, z] in metres, got {value!r}")
+    return tuple(float(v) for v in value)
 
 
 def run_daemon(config: Config) -> int:

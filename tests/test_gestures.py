@@ -72,3 +72,53 @@ def test_unquoted_yes_is_caught(tmp_path, robot):
     p.write_text("name: YES\nchannels: [neck_pitch]\nkeyframes: [{t_s: 0, pose: {}}]\n")
     with pytest.raises(GestureError, match="quote names"):
         load_keyframe_gesture(p, robot)
+
+
+def test_all_18_gestures_of_table_3_2_exist(lib):
+    table_3_2 = {"GAZE", "YES", "NO", "BOW", "SHAKE_NECK", "THINK", "FLEX_MUSCLE", "POINT_AT_MYSELF",
+                 "BYEBYE", "BYEBYE_BOTH", "SWING", "SWING_BOTH", "LOOK_AT_CLOCK", "SHAKE", "SHAKE_BOTH",
+                 "SPREAD_BOTH", "PUNCH", "POINT"}
+    assert table_3_2 <= set(lib.names())
+    assert set(lib.info("POINT")["parameters"]) >= {"x", "y", "z", "phi", "theta"}
+    assert set(lib.info("SHAKE_BOTH")["parameters"]) >= {"phi", "theta", "l"}
+    assert set(lib.info("FLEX_MUSCLE")["parameters"]) >= {"phi", "theta"}
+
+
+def test_point_picks_the_hand_on_the_targets_side_and_aims_at_it(robot, checker, lib):
+    from rmdb_runtime.robot.kinematics import marker
+
+    for x, side in ((1.0, "l"), (-1.0, "r")):
+        target = np.array([x, 0.9, 1.5])
+        tr = lib.synthesize("POINT", dict(zip("xyz", target)))
+        names = [robot.channels[c].name for c in tr.channels]
+        assert f"shoulder_pitch_{side}" in names
+        q = robot.neutral.copy()
+        q[tr.channels] = tr.positions[tr.key_frames[0]]
+        shoulder, hand = marker(robot, q, f"shoulder_{side}")[0], marker(robot, q, f"hand_{side}")[0]
+        d, t = hand - shoulder, target - shoulder
+        angle = np.degrees(np.arccos(d @ t / np.linalg.norm(d) / np.linalg.norm(t)))
+        assert angle < 10.0
+
+
+def test_point_and_punch_are_collision_free_over_their_parameter_range(robot, checker, lib):
+    rng = np.random.default_rng(4)
+    for name in ("POINT", "PUNCH"):
+        spec = lib.info(name)["parameters"]
+        for _ in range(40):
+            p = {k: float(rng.uniform(spec[k]["min"], spec[k]["max"])) for k in "xyz"}
+            tr = lib.synthesize(name, p)
+            full = np.tile(robot.neutral, (tr.n_frames, 1))
+            full[:, tr.channels] = tr.positions
+            assert not checker.collides_batch(full).any(), (name, p)
+
+
+def test_shake_both_breadth_sets_the_distance_between_the_hands(robot, lib):
+    from rmdb_runtime.robot.kinematics import marker
+
+    widths = []
+    for l in (0.4, 0.8):
+        tr = lib.synthesize("SHAKE_BOTH", {"l": l})
+        q = robot.neutral.copy()
+        q[tr.channels] = tr.positions[tr.key_frames[0]]
+        widths.append(marker(robot, q, "hand_l")[0][0] - marker(robot, q, "hand_r")[0][0])
+    assert widths[1] > widths[0] + 0.25

@@ -53,6 +53,8 @@ class KeyframeGesture:
     hold_end: bool = False
     approach_s: float = 0.0
     parameters: dict[str, Parameter] = field(default_factory=dict)
+    one_hand: bool = False  # authored for the left arm; side < 0 plays it with the right
+    derive: str | None = None  # name in DERIVATIONS: parameters computed from the given ones
 
     def resolve_params(self, params: dict | None) -> dict[str, float]:
         """Defaults filled in; unknown names, wrong types and out-of-range values rejected."""
@@ -78,11 +80,17 @@ class KeyframeGesture:
         return out
 
     def render(self, robot, rate_hz: float, params: dict | None = None) -> Trajectory:
-        p = self.resolve_params(params)
+        given = self.resolve_params(params)
+        p = dict(given)
+        if self.derive:
+            p.update(DERIVATIONS[self.derive](p, robot))
         amplitude = p.get("amplitude", 1.0)
         speed = p.get("speed", 1.0)
         repeats = int(p.get("repeats", 1))
-        ch = robot.indices(self.channels)
+        mirrored = self.one_hand and p.get("side", 1.0) < 0
+        if self.one_hand:
+            given["side"] = -1.0 if mirrored else 1.0
+        ch = robot.indices([_mirror_name(c) if mirrored else c for c in self.channels])
         neutral = robot.neutral[ch]
         seq_k = self._sequence(repeats)
         seq_t = [self.times_s[0]]
@@ -91,7 +99,8 @@ class KeyframeGesture:
             step = self.times_s[b] - self.times_s[a] if b == a + 1 else \
                 self.times_s[self.cycle[1]] - self.times_s[self.cycle[1] - 1]
             seq_t.append(seq_t[-1] + step)
-        knots = np.array([neutral + amplitude * self._offsets(k, p) for k in seq_k])
+        flip = np.array([-1.0 if mirrored and c in MIRROR_NEGATE else 1.0 for c in self.channels])
+        knots = np.array([neutral + amplitude * self._offsets(k, p, flip) for k in seq_k])
         knots = np.clip(knots, robot.lower[ch], robot.upper[ch])
         times = self._respect_velocity(np.array(seq_t) / speed, knots, robot.velocity_limit[ch])
         n = int(round(times[-1] * rate_hz)) + 1
@@ -105,7 +114,7 @@ class KeyframeGesture:
         else:
             pos = knots[[0]]
         key = int(np.argmin(np.abs(t - times[seq_k.index(self.key_pose)]))) if self.key_pose in seq_k else 0
-        return Trajectory(self.name, ch, pos, rate_hz, p, (key,), self.hold_end, self.approach_s)
+        return Trajectory(self.name, ch, pos, rate_hz, given, (key,), self.hold_end, self.approach_s)
 
     @staticmethod
     def _respect_velocity(times: np.ndarray, knots: np.ndarray, vmax: np.ndarray) -> np.ndarray:
@@ -125,11 +134,81 @@ class KeyframeGesture:
         again = [j for _ in range(max(0, repeats - 1)) for j in range(c0, c1 + 1)]
         return list(range(c1 + 1)) + again + list(range(c1 + 1, n))
 
-    def _offsets(self, k: int, params: dict[str, float]) -> np.ndarray:
+    def _offsets(self, k: int, params: dict[str, float], flip: np.ndarray | None = None) -> np.ndarray:
+        """Offsets from neutral of keyframe k. On a mirrored one-hand gesture, authored
+        (numeric) offsets of yaw/roll channels flip sign; parameter-driven ones (a target
+        direction phi) are absolute and do not."""
         out = np.zeros(len(self.channels))
         for name, value in self.poses[k].items():
-            out[self.channels.index(name)] = _evaluate(value, params, self, k, name)
+            j = self.channels.index(name)
+            v = _evaluate(value, params, self, k, name)
+            numeric = isinstance(value, (int, float)) and not isinstance(value, bool)
+            out[j] = v * (flip[j] if flip is not None and numeric else 1.0)
         return out
+
+
+# channels whose authored offsets change sign when a one-hand gesture moves to the other side
+MIRROR_NEGATE = {"neck_yaw", "neck_roll", "torso_yaw", "torso_roll", "eye_yaw_l", "eye_yaw_r"}
+_SIDED_PARTS = ("clavicle", "shoulder", "elbow", "forearm", "wrist", "finger", "thumb")
+
+
+def _mirror_name(channel: str) -> str:
+    if channel.endswith("_l") and channel.startswith(_SIDED_PARTS):
+        return channel[:-2] + "_r"
+    if channel.endswith("_r") and channel.startswith(_SIDED_PARTS):
+        return channel[:-2] + "_l"
+    return channel
+
+
+def _arm_direction_offsets(target, side: float, robot) -> dict[str, float]:
+    """Shoulder pitch/roll (offsets from neutral) that aim a straight arm at `target`.
+
+    With the description's chain the arm direction is R_pitch(-x) R_roll(+z for the left)
+    (0, -1, 0) = (sin r, -cos r cos p, cos r sin p), so r = asin(d_x) and p = atan2(d_z, -d_y)
+    (the right arm mirrors x). Results are clamped into the joint limits.
+    """
+    from ..robot.kinematics import marker
+
+    s = "l" if side >= 0 else "r"
+    shoulder = marker(robot, robot.neutral, f"shoulder_{s}")[0]
+    d = np.asarray(target, dtype=float) - shoulder
+    d = d / max(np.linalg.norm(d), 1e-9)
+    dx = d[0] if side >= 0 else -d[0]
+    roll = float(np.arcsin(np.clip(dx, -1.0, 1.0)))
+    pitch = float(np.arctan2(d[2], -d[1]))
+    names = {k: f"{k}_{s}" for k in ("shoulder_pitch", "shoulder_roll", "elbow")}
+    lim = {k: (robot.channels[robot.index(n)].lower, robot.channels[robot.index(n)].upper,
+               robot.channels[robot.index(n)].neutral) for k, n in names.items()}
+    pitch = min(max(pitch, lim["shoulder_pitch"][0]), lim["shoulder_pitch"][1])
+    roll = min(max(roll, lim["shoulder_roll"][0]), lim["shoulder_roll"][1])
+    return {"d_pitch": pitch - lim["shoulder_pitch"][2], "d_roll": roll - lim["shoulder_roll"][2],
+            "d_elbow": 0.1 - lim["elbow"][2]}
+
+
+def _derive_point_at(p: dict, robot) -> dict:
+    """POINT / PUNCH (Table 3.2: x, y, z): pick the hand on the target's side (thesis 3.4.3:
+    one-hand gestures use either hand) unless `side` was given, and aim that arm."""
+    target = (p.get("x", 0.0), p.get("y", 0.8), p.get("z", 1.0))
+    side = p.get("side", 0.0)
+    side = side if side != 0 else (1.0 if target[0] >= 0 else -1.0)
+    return {"side": side, **_arm_direction_offsets(target, side, robot)}
+
+
+def _derive_breadth(p: dict, robot) -> dict:
+    """SHAKE_BOTH (Table 3.2: l): shoulder roll offset that puts the hands l metres apart with
+    the arms held forward (hand x = shoulder x + reach * sin(roll))."""
+    from ..robot.kinematics import marker
+
+    q = robot.neutral
+    shoulder_x = float(marker(robot, q, "shoulder_l")[0][0])
+    reach = 0.29 + 0.25 + 0.13  # upper arm + forearm + to the palm centre (robot.yaml lengths)
+    s = np.clip((p.get("l", 0.4) / 2.0 - shoulder_x) / reach, -1.0, 1.0)
+    roll = float(np.arcsin(s))
+    ch = robot.channels[robot.index("shoulder_roll_l")]
+    return {"d_roll": min(max(roll, ch.lower), ch.upper) - ch.neutral}
+
+
+DERIVATIONS = {"point_at": _derive_point_at, "breadth": _derive_breadth}
 
 
 def _evaluate(value, params, gesture, k, channel) -> float:
@@ -183,14 +262,22 @@ def load_keyframe_gesture(path: str | Path, robot) -> KeyframeGesture:
     cycle = list(doc.get("cycle") or [])
     if cycle and (len(cycle) != 2 or not (0 < cycle[0] < cycle[1] < len(times))):
         raise GestureError(f"{path}: cycle: expected [first, last] keyframe indices inside the gesture")
+    one_hand = bool(doc.get("one_hand", False))
+    if one_hand:
+        params.setdefault("side", Parameter("side", 0.0, -1.0, 1.0))  # 0: auto (left)
+    derive = doc.get("derive")
+    if derive is not None and derive not in DERIVATIONS:
+        raise GestureError(f"{path}: derive: unknown {derive!r}; known: {sorted(DERIVATIONS)}")
     gesture = KeyframeGesture(
         name=name, description=str(doc.get("description", "")), layer=str(doc.get("layer", "gesture")),
         source=str(doc.get("source", "authored keyframes")), path=path, channels=channels,
         times_s=times, poses=poses, cycle=cycle, key_pose=int(doc.get("key_pose", 0)),
         hold_end=bool(doc.get("hold_end", False)), approach_s=float(doc.get("approach_s", 0.0)),
-        parameters=params)
+        parameters=params, one_hand=one_hand, derive=derive)
     # evaluate every pose once with defaults so a bad expression fails at load, not on stage
     defaults = gesture.resolve_params({})
+    if derive:
+        defaults.update(DERIVATIONS[derive](defaults, robot))
     for k in range(len(poses)):
         gesture._offsets(k, defaults)
     return gesture

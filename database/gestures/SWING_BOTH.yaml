@@ -1,0 +1,16 @@
+name: SWING_BOTH
+description: "Swing both hands (Table 3.2 #12)"
+layer: gesture
+source: authored keyframes
+parameters:
+  repeats:   {default: 2, min: 1, max: 5, integer: true}
+  amplitude: {default: 1.0, min: 0.5, max: 1.2}
+  speed:     {default: 1.0, min: 0.5, max: 1.5}
+channels: [shoulder_pitch_l, shoulder_roll_l, elbow_l, forearm_twist_l, shoulder_pitch_r, shoulder_roll_r, elbow_r, forearm_twist_r]
+keyframes:
+  - {t_s: 0.0, pose: {}}
+  - {t_s: 0.5, pose: {shoulder_pitch_l: 0.6, shoulder_roll_l: 0.3, elbow_l: -0.6, forearm_twist_l: 0.5, shoulder_pitch_r: 0.1, shoulder_roll_r: 0.6, elbow_r: -0.7, forearm_twist_r: -0.3}}
+  - {t_s: 1.0, pose: {shoulder_pitch_l: 0.1, shoulder_roll_l: 0.6, elbow_l: -0.7, forearm_twist_l: -0.3, shoulder_pitch_r: 0.6, shoulder_roll_r: 0.3, elbow_r: -0.6, forearm_twist_r: 0.5}}
+  - {t_s: 1.5, pose: {}}
+cycle: [1, 2]
+key_pose: 1

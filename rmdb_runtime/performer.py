@@ -1,0 +1,129 @@
+"""The performer: turns an Interaction into motion, face and speech (thesis 5.3.3-5.3.4).
+
+Gestures are synthesised off the loop (worker thread) and played one after another on the
+gesture layer; GAZE goes to the gaze layer beside them. A new interaction interrupts the
+running one at once: its remaining gestures are dropped, speech is cut, and the executor
+hands the motion over smoothly (eq. 3.11-3.12 now, the transition planner later).
+
+Parameter values may refer to the speaker: SPEAKER expands to x, y, z (and phi, theta when
+the gesture takes a face direction), SPEAKER_DIRECTION to phi, theta; an (x, y, z) tuple is
+a target location. Values are clamped into the gesture's declared ranges. With
+`parametric: false` (the thesis' NP systems) every gesture plays with its default parameters.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+from dataclasses import dataclass, field
+
+from .dialogue import face_trajectory
+from .rules import SPEAKER, SPEAKER_DIRECTION, Emotion, Gesture, Interaction, Person, location_to_angle
+
+log = logging.getLogger("rmdb.performer")
+
+
+@dataclass
+class Performance:
+    """Timings of one interaction, for the interaction log (clock seconds)."""
+
+    interrupted: bool
+    gestures: list[dict] = field(default_factory=list)
+    first_setpoint_s: float | None = None
+    speech_start_s: float | None = None
+    errors: list[str] = field(default_factory=list)
+
+
+def resolve_params(g: Gesture, info: dict, speaker: Person | None) -> dict:
+    declared = info["parameters"]
+    out: dict = {}
+    for key, value in g.params.items():
+        if isinstance(value, str) and value == SPEAKER_DIRECTION:
+            if speaker is not None:
+                out["phi"], out["theta"] = location_to_angle(speaker.position_m)
+        elif (isinstance(value, str) and value == SPEAKER) or \
+                (isinstance(value, (tuple, list)) and len(value) == 3):
+            pos = speaker.position_m if isinstance(value, str) else value
+            if pos is None:
+                continue
+            out.update(zip(("x", "y", "z"), (float(v) for v in pos)))
+            phi, theta = location_to_angle(pos)
+            out.setdefault("phi", phi)
+            out.setdefault("theta", theta)
+        else:
+            out[key] = value
+    resolved = {}
+    for key, value in out.items():
+        spec = declared.get(key)
+        if spec is None:
+            continue  # derived values the gesture does not take (GAZE has no x, y, z)
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            value = min(max(value, spec["min"]), spec["max"])
+        resolved[key] = value
+    return resolved
+
+
+class Performer:
+    def __init__(self, executor, library, speech, clock, parametric: bool = True):
+        self.executor = executor
+        self.library = library
+        self.speech = speech
+        self.clock = clock
+        self.parametric = parametric
+        self._current: asyncio.Task | None = None
+        self._handles: list = []
+
+    def busy(self) -> bool:
+        return self._current is not None and not self._current.done()
+
+    async def perform(self, interaction: Interaction, speaker: Person | None) -> Performance:
+        """Start `interaction` now; returns once its first gesture has its first setpoint and
+        speech has started (the rest plays on in the background)."""
+        interrupted = self.busy() or self.speech.speaking()
+        self.interrupt()
+        perf = Performance(interrupted=interrupted)
+        plans = []
+        for g in interaction.gestures:
+            try:
+                info = self.library.info(g.name)
+                params = resolve_params(g, info, speaker) if self.parametric else {}
+                plans.append((g.name, info["layer"], params))
+            except Exception as exc:  # noqa: BLE001 - an unknown gesture must not stop the rest
+                perf.errors.append(f"{g.name}: {exc}")
+                log.error("interaction gesture %s skipped: %s", g.name, exc)
+        face = face_trajectory(self.executor.robot, Emotion(interaction.emotion),
+                               self.executor.config.rate_hz)
+        self.executor.play(face, "face")
+        started = asyncio.get_running_loop().create_future()
+        self._current = asyncio.ensure_future(self._run(plans, perf, started))
+        if interaction.sentence:
+            perf.speech_start_s = await self.speech.say(interaction.sentence, Emotion(interaction.emotion))
+        await asyncio.shield(started)
+        return perf
+
+    def interrupt(self) -> None:
+        if self._current is not None and not self._current.done():
+            self._current.cancel()
+        self.speech.cancel()
+
+    async def _run(self, plans, perf: Performance, started: asyncio.Future) -> None:
+        try:
+            for i, (name, layer, params) in enumerate(plans):
+                try:
+                    traj = await asyncio.to_thread(self.library.synthesize, name, params)
+                except Exception as exc:  # noqa: BLE001
+                    perf.errors.append(f"{name}: {exc}")
+                    log.error("gesture %s failed to synthesise: %s", name, exc)
+                    continue
+                handle = self.executor.play(traj, layer)
+                perf.gestures.append({"name": name, "layer": layer, "params": traj.params})
+                t0 = await handle.wait_started()
+                if perf.first_setpoint_s is None:
+                    perf.first_setpoint_s = t0
+                if not started.done():
+                    started.set_result(None)
+                if layer == "gesture":
+                    await handle.wait()  # the next body gesture follows this one
+        finally:
+            if not started.done():
+                started.set_result(None)
