@@ -3,12 +3,16 @@
     rmdb run [--config FILE] [--driver mock|can|serial]     the daemon
     rmdb gesture NAME [--param k=v ...] [--wait]            play a gesture on the daemon
     rmdb gesture --list                                     gestures and their parameters
+    rmdb hear "SENTENCE" [--speaker-at x,y,z]               an utterance, as if recognised
+    rmdb person at ID x,y,z | rmdb person leave ID          people arriving, moving, leaving
+    rmdb rules check [DIR]                                  validate rule files
     rmdb stop                                               immediate safe hold
     rmdb status [--json]                                    health, motion, tick statistics
     rmdb robot info [--json]                                the robot description
     rmdb robot check POSE.yaml [--json]                     collisions and limit violations
     rmdb bench drivers [--json [OUT]]                       driver and collision benchmarks
     rmdb bench executor [--seconds N] [--json [OUT]]        tick timing against a bare loop
+    rmdb bench rules [--rules N] [--json [OUT]]             selection latency over N rules
 
 Exit codes: 0 success, 1 the command failed (the message says why), 2 bad usage,
 3 no daemon is running.
@@ -115,6 +119,60 @@ def cmd_gesture(args) -> int:
     return 0
 
 
+def _triple(text: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != 3:
+        raise RmdbError(f"expected x,y,z in metres, got {text!r}")
+    return values
+
+
+def cmd_hear(args) -> int:
+    payload = {"sentence": args.sentence, "speaker": args.speaker}
+    if args.speaker_at:
+        payload["speaker_at"] = _triple(args.speaker_at)
+    rec = _call(args, "hear", payload)
+    if args.json:
+        _emit_json(rec, args.json)
+        return 0
+    gestures = ", ".join(f"{g['name']}{json.dumps(g['params']) if g['params'] else ''}"
+                         for g in rec.get("gestures", []))
+    print(f"rule {rec['rule']} (score {rec['score']:.0f}): \"{rec['sentence']}\" [{rec['emotion']}]"
+          + (f" with {gestures}" if gestures else "") + (" (interrupting)" if rec["interrupted"] else ""))
+    return 0
+
+
+def cmd_person(args) -> int:
+    payload = {"id": args.id}
+    if args.action == "leave":
+        payload["leave"] = True
+    else:
+        payload["at"] = _triple(args.at or "")
+    print(json.dumps(_call(args, "person", payload)))
+    return 0
+
+
+def cmd_rules(args) -> int:
+    from .rules import RuleSet
+
+    directory = Path(args.directory) if args.directory else _config(args).rules.directory
+    rs = RuleSet(directory)
+    rules = rs.rules()
+    report = {"directory": str(directory), "rules": [f"{r._rmdb_file.name}:{type(r).__name__}" for r in rules],
+              "errors": {str(k): v for k, v in rs.errors.items()}}
+    if args.json:
+        _emit_json(report, args.json)
+    else:
+        for name in report["rules"]:
+            print(f"ok    {name}")
+        for path, err in report["errors"].items():
+            print(f"error {err}")
+        print(f"{len(rules)} rules loaded, {len(rs.errors)} files with errors")
+    return EXIT_FAILED if rs.errors else 0
+
+
 def cmd_stop(args) -> int:
     _call(args, "stop")
     print("holding")
@@ -188,6 +246,9 @@ def cmd_bench(args) -> int:
     if args.bench_cmd == "drivers":
         from .bench.drivers_bench import run as bench
         result = bench(seconds=args.seconds)
+    elif args.bench_cmd == "rules":
+        from .bench.rules_bench import run as bench
+        result = bench(n_rules=args.rules, events=args.events)
     else:
         from .bench.executor_bench import run as bench
         result = bench(seconds=args.seconds, config_path=args.config)
@@ -214,6 +275,26 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--json", nargs="?", const="-", metavar="OUT")
     g.set_defaults(func=cmd_gesture)
 
+    h = sub.add_parser("hear", help="inject an utterance as if recognised")
+    h.add_argument("sentence")
+    h.add_argument("--speaker-at", metavar="X,Y,Z", help="speaker position, metres, robot frame")
+    h.add_argument("--speaker", default="speaker", help="speaker id")
+    h.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    h.set_defaults(func=cmd_hear)
+
+    pe = sub.add_parser("person", help="a person arrives, moves or leaves")
+    pe.add_argument("action", choices=["at", "leave"])
+    pe.add_argument("id")
+    pe.add_argument("at", nargs="?", metavar="X,Y,Z")
+    pe.set_defaults(func=cmd_person)
+
+    ru = sub.add_parser("rules", help="episode rules")
+    rusub = ru.add_subparsers(dest="rules_cmd", required=True)
+    rc_ = rusub.add_parser("check", help="load and validate every rule file")
+    rc_.add_argument("directory", nargs="?")
+    rc_.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    ru.set_defaults(func=cmd_rules)
+
     s = sub.add_parser("stop", help="immediate safe hold")
     s.set_defaults(func=cmd_stop)
 
@@ -236,6 +317,10 @@ def build_parser() -> argparse.ArgumentParser:
     bd = bsub.add_parser("drivers")
     bd.add_argument("--seconds", type=float, default=3.0, help="per backend")
     bd.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    br = bsub.add_parser("rules")
+    br.add_argument("--rules", type=int, default=200, help="synthetic rule count")
+    br.add_argument("--events", type=int, default=2000)
+    br.add_argument("--json", nargs="?", const="-", metavar="OUT")
     be = bsub.add_parser("executor")
     be.add_argument("--seconds", type=float, default=10.0)
     be.add_argument("--json", nargs="?", const="-", metavar="OUT")

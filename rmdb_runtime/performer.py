@@ -91,6 +91,7 @@ class Performer:
             except Exception as exc:  # noqa: BLE001 - an unknown gesture must not stop the rest
                 perf.errors.append(f"{g.name}: {exc}")
                 log.error("interaction gesture %s skipped: %s", g.name, exc)
+        perf.gestures = [{"name": n, "layer": layer, "params": dict(params)} for n, layer, params in plans]
         face = face_trajectory(self.executor.robot, Emotion(interaction.emotion),
                                self.executor.config.rate_hz)
         self.executor.play(face, "face")
@@ -108,7 +109,7 @@ class Performer:
 
     async def _run(self, plans, perf: Performance, started: asyncio.Future) -> None:
         try:
-            for i, (name, layer, params) in enumerate(plans):
+            for entry, (name, layer, params) in zip(perf.gestures, plans):
                 try:
                     traj = await asyncio.to_thread(self.library.synthesize, name, params)
                 except Exception as exc:  # noqa: BLE001
@@ -116,7 +117,7 @@ class Performer:
                     log.error("gesture %s failed to synthesise: %s", name, exc)
                     continue
                 handle = self.executor.play(traj, layer)
-                perf.gestures.append({"name": name, "layer": layer, "params": traj.params})
+                entry["params"] = traj.params  # with the defaults filled in
                 t0 = await handle.wait_started()
                 if perf.first_setpoint_s is None:
                     perf.first_setpoint_s = t0

@@ -29,6 +29,7 @@ import enum
 import hashlib
 import logging
 import math
+import re
 import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -167,12 +168,19 @@ class Context:
 
     # scoring helpers
     def score_any(self, words: Iterable[str]) -> float:
-        """Sum of the scores of keywords that are in `words` (the appendix C loop)."""
-        words = list(words)
-        return sum(s for k, s in self.keywords.items() if contains_any(k, words))
+        """Sum of the scores of keywords that are in `words` (the appendix C loop), case-
+        insensitive. A dict lookup per word: 200 rules stay well under a millisecond."""
+        lower = self.__dict__.get("_lower")
+        if lower is None:
+            lower = {}
+            for k, s in self.keywords.items():
+                lower[k.lower()] = lower.get(k.lower(), 0.0) + s
+            self.__dict__["_lower"] = lower
+        return sum(lower.get(w, 0.0) for w in {w.lower() for w in words})
 
     def heard(self, *phrases: str) -> bool:
-        s = f" {self.sentence.lower()} "
+        """True when any phrase occurs in the sentence as whole words (punctuation ignored)."""
+        s = " " + " ".join(re.sub(r"[^a-z0-9']+", " ", self.sentence.lower()).split()) + " "
         return any(f" {p.lower()} " in s for p in phrases)
 
     def speaker_direction(self) -> tuple[float, float]:
@@ -248,7 +256,7 @@ def load_rule_file(path: Path) -> list[Rule]:
         exec(code, namespace)  # noqa: S102 - rule files are the lab's own code, like Jython
         classes = [v for v in namespace.values()
                    if isinstance(v, type) and issubclass(v, Rule) and v is not Rule
-                   and v.__module__ == name]
+                   and v.__module__ == name and not v.__name__.startswith("_")]  # _Bases are helpers
         rules = [cls() for cls in classes]
         for r in rules:
             if not callable(getattr(r, "precondition", None)):

@@ -152,9 +152,13 @@ class Runtime:
                 backoff = min(backoff * 2.0, 5.0)
 
     async def _watch_rules(self) -> None:
+        virtual = isinstance(self.clock, VirtualClock)
         while True:
             await self.clock.sleep(self.config.rules.poll_s)
-            await asyncio.to_thread(self.ruleset.poll)
+            if virtual:  # simulated time stands still while we poll: reload latency is exact
+                self.ruleset.poll()
+            else:  # file I/O and compiling stay off the loop
+                await asyncio.to_thread(self.ruleset.poll)
 
     async def _select_loop(self) -> None:
         while True:

@@ -69,6 +69,8 @@ def write_config(tmp_path: Path, **overrides) -> Path:
     for drv in ("can", "serial"):
         doc["driver"][drv]["channel_map"] = str(REPO / "drivers" / "channel_map.yaml")
     doc["control"]["socket_path"] = str(tmp_path / "control.sock")
+    doc["rules"]["directory"] = str(REPO / "rules")
+    doc["logging"]["interactions_path"] = str(tmp_path / "interactions.jsonl")
     for key, value in overrides.items():
         node = doc
         *parents, last = key.split(".")

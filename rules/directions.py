@@ -1,0 +1,60 @@
+"""Directions: point at places whose positions come from config `rules.locations`."""
+
+from rmdb_runtime.rules import Interaction, Rule, gesture
+
+
+class _Directions(Rule):
+    place = ""
+    words: tuple = ()
+    reply = ""
+
+    def precondition(self, ctx):
+        if self.place not in ctx.locations:
+            return 0
+        if not any(self.contains_any(k, self.words) for k in ctx.keywords):
+            return 0
+        return ctx.score_any(self.words) + ctx.score_any(["where", "way", "find", "go"])
+
+    def interaction(self, ctx):
+        target = ctx.locations[self.place]
+        return Interaction([gesture("POINT", target=target)], self.reply)
+
+    def posteffect(self, ctx):
+        ctx.set("hri.lastDirections", self.place)
+
+
+class WhereBathroom(_Directions):
+    place, words = "bathroom", ("bathroom", "toilet", "restroom", "washroom")
+    reply = "The restroom is over there, on the left."
+
+
+class WhereExit(_Directions):
+    place, words = "exit", ("exit", "out", "leave", "door")
+    reply = "The exit is that way, behind you on the right."
+
+
+class WhereReception(_Directions):
+    place, words = "reception", ("reception", "desk", "information", "counter")
+    reply = "The reception desk is straight ahead."
+
+
+class WhereElevator(_Directions):
+    place, words = "elevator", ("elevator", "lift", "stairs")
+    reply = "The elevator is over there."
+
+
+class DirectionsAgain(Rule):
+    """"Where again?": point once more at the last place we showed."""
+
+    def precondition(self, ctx):
+        last = ctx.kv.get_str("hri.lastDirections")
+        if not last or last not in ctx.locations or not ctx.heard("again", "once more", "which way"):
+            return 0
+        return ctx.score_any(["again", "where", "which", "way"])
+
+    def interaction(self, ctx):
+        last = ctx.kv.get_str("hri.lastDirections")
+        if last not in ctx.locations:
+            return Interaction([gesture("THINK")], "Which place did you mean?")
+        return Interaction([gesture("POINT", target=ctx.locations[last], speed=0.8)],
+                           f"The {last} is right there.")
