@@ -174,10 +174,14 @@ class MemoryBackend(Backend):
             raise KVError(f"{self.snapshot_path}: KV snapshot must map keys to strings")
         self.data = dict(doc)
 
-    def save_snapshot(self) -> None:
+    def snapshot_text(self) -> str:
+        """The state as JSON; take it on the loop, write it anywhere (save_snapshot)."""
+        self.dirty = False
+        return json.dumps(self.data, indent=1, sort_keys=True)
+
+    def save_snapshot(self, text: str | None = None) -> None:
         if self.snapshot_path:
-            atomic_write_text(self.snapshot_path, json.dumps(self.data, indent=1, sort_keys=True))
-            self.dirty = False
+            atomic_write_text(self.snapshot_path, self.snapshot_text() if text is None else text)
 
     def _write(self, key: str, value: str | None) -> None:
         if value is None:

@@ -8,7 +8,9 @@ hands the motion over smoothly (eq. 3.11-3.12 now, the transition planner later)
 Parameter values may refer to the speaker: SPEAKER expands to x, y, z (and phi, theta when
 the gesture takes a face direction), SPEAKER_DIRECTION to phi, theta; an (x, y, z) tuple is
 a target location. Values are clamped into the gesture's declared ranges. With
-`parametric: false` (the thesis' NP systems) every gesture plays with its default parameters.
+`parametric: false` (the thesis' NP systems) every gesture plays with its default parameters;
+with `interruptible: false` (UI systems) a new interaction waits until the current one's
+gestures and speech have ended.
 """
 
 from __future__ import annotations
@@ -64,8 +66,10 @@ def resolve_params(g: Gesture, info: dict, speaker: Person | None) -> dict:
 
 
 class Performer:
-    def __init__(self, executor, library, speech, clock, parametric: bool = True):
+    def __init__(self, executor, library, speech, clock, parametric: bool = True,
+                 interruptible: bool = True):
         self.executor = executor
+        self.interruptible = interruptible
         self.library = library
         self.speech = speech
         self.clock = clock
@@ -79,6 +83,13 @@ class Performer:
     async def perform(self, interaction: Interaction, speaker: Person | None) -> Performance:
         """Start `interaction` now; returns once its first gesture has its first setpoint and
         speech has started (the rest plays on in the background)."""
+        if not self.interruptible:
+            # the thesis' UI systems: a new interaction waits for the current one to end
+            while self.busy() or self.speech.speaking():
+                if self.busy():
+                    await asyncio.wait({self._current})
+                else:
+                    await self.clock.sleep(0.05)
         interrupted = self.busy() or self.speech.speaking()
         self.interrupt()
         perf = Performance(interrupted=interrupted)

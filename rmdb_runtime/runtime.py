@@ -33,6 +33,8 @@ from .selector import Event, InteractionLog, Selector
 
 log = logging.getLogger("rmdb.runtime")
 
+SNAPSHOT_INTERVAL_S = 5.0
+
 
 def _rss_mb() -> float:
     """Resident set size of this process (Linux /proc), MB."""
@@ -57,7 +59,8 @@ class Runtime:
         self.ruleset = RuleSet(config.rules.directory)
         self.speech = SilentSpeech(self.clock)
         self.performer = Performer(self.executor, self.library, self.speech, self.clock,
-                                   parametric=config.rules.parametric)
+                                   parametric=config.rules.parametric,
+                                   interruptible=config.executor.interruptible)
         self.interaction_log = InteractionLog(config.interactions_path)
         self.kv = None  # opened in run(): it may need the network
         self.selector: Selector | None = None
@@ -104,7 +107,8 @@ class Runtime:
                 tasks = [tg.create_task(self._supervise("executor", self.executor.run), name="executor"),
                          tg.create_task(self._supervise("rule-watcher", self._watch_rules), name="rules"),
                          tg.create_task(self._supervise("selector", self._select_loop), name="selector"),
-                         tg.create_task(self._supervise("idle-timer", self._idle_loop), name="idle")]
+                         tg.create_task(self._supervise("idle-timer", self._idle_loop), name="idle"),
+                         tg.create_task(self._supervise("kv-snapshot", self._snapshot_loop), name="kv")]
                 if isinstance(self.clock, VirtualClock):
                     tasks.append(tg.create_task(self.clock.run(speed=self.clock_speed), name="virtual-clock"))
                 log.info("ready: driver %s, %d gestures, control socket %s",
@@ -178,6 +182,18 @@ class Runtime:
             await self.clock.sleep_until(self.last_event_s + idle_s)
             if self.clock.now() - self.last_event_s >= idle_s and not self.performer.busy():
                 self.submit(Event("idle", self.clock.now(), people=tuple(self.people.values())))
+
+    async def _snapshot_loop(self) -> None:
+        """Memory backend with a snapshot file: flush changes every few seconds, atomically,
+        so a crash loses at most that much (close() writes the final state)."""
+        backend = self.kv.backend
+        if getattr(backend, "snapshot_path", None) is None:
+            return
+        while True:
+            await self.clock.sleep(SNAPSHOT_INTERVAL_S)
+            if backend.dirty:
+                text = backend.snapshot_text()  # copied on the loop, written off it
+                await asyncio.to_thread(backend.save_snapshot, text)
 
     def submit(self, event: Event, reply: asyncio.Future | None = None) -> None:
         self.last_event_s = self.clock.now()

@@ -204,3 +204,56 @@ def test_daemon_on_redis_survives_redis_restarting(tmp_path, redis_server):
         proc.wait(timeout=30)
     err = proc.stderr.read()
     assert "unreachable" in err
+
+
+def test_uninterruptible_systems_wait_for_the_current_interaction(tmp_path):
+    cfg = write_config(tmp_path, clock="virtual", **{"executor.interruptible": False})
+
+    async def main():
+        rt, task = await _start(cfg)
+        first = await rt._hear({"sentence": "can we dance", "speaker_at": [0.5, 1.2, 1.5]})
+        await rt.clock.sleep(0.5)
+        t_said = rt.clock.now()
+        second = await rt._hear({"sentence": "where is the bathroom"})
+        await _stop(rt, task)
+        return first, second, t_said
+
+    first, second, t_said = asyncio.run(main())
+    assert second["interrupted"] is False
+    # the dance (3 swings, ~4 s) and its sentence ran to the end before the answer started
+    assert second["first_setpoint_s"] - t_said > 2.0
+
+
+def test_a_crashing_component_is_restarted_with_backoff(tmp_path):
+    cfg = write_config(tmp_path, clock="virtual")
+
+    async def main():
+        rt = Runtime(load_config(cfg))
+        calls = []
+
+        async def flaky():
+            calls.append(1)
+            if len(calls) < 3:
+                raise RuntimeError("sensor thread died")
+
+        await rt._supervise("flaky", flaky)
+        return calls, rt.restarts
+
+    calls, restarts = asyncio.run(main())
+    assert len(calls) == 3 and restarts == {"flaky": 2}
+
+
+def test_memory_kv_snapshot_survives_a_daemon_restart(tmp_path):
+    snap = tmp_path / "kv.json"
+    cfg = write_config(tmp_path, clock="virtual", **{"kv.snapshot_path": str(snap)})
+
+    async def session(sentence):
+        rt, task = await _start(cfg)
+        rec = await rt._hear({"sentence": sentence})
+        await _stop(rt, task)
+        return rec
+
+    assert asyncio.run(session("what is your name"))["rule"] == "name.WhatYourName"
+    assert json.loads(snap.read_text())["actroid1:hri.alreadyAskedName"] == "true"
+    # the flag persisted: the second daemon does not ask again
+    assert asyncio.run(session("what is your name"))["rule"] != "name.WhatYourName"
