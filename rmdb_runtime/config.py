@@ -36,6 +36,20 @@ EXECUTOR_SCHEMA = {
                else f"must list distinct layers from {sorted(LAYER_PARTS)}"),
     "stats_window_ticks": (int, 9000, _positive),
     "clamp_log_interval_s": (float, 5.0, _non_negative),
+    "planner": (str, "thread", lambda v: None if v in ("thread", "inline", "off")
+                else "must be thread, inline or off"),
+    "plan_lookahead_ticks": (int, 2, _positive),
+}
+TRANSITION_SCHEMA = {
+    "blend_threshold_rad": (float, 0.35, _non_negative),
+    "search_tolerance_m": (float, 0.02, _positive),
+    "verify_tolerance_m": (float, 0.005, _positive),
+    "budget_s": (float, 0.1, _positive),
+    "rrt_step_rad": (float, 0.25, _positive),
+    "rrt_connect_rad": (float, 0.5, _positive),
+    "rrt_subtrees": (int, 4, lambda v: None if v >= 2 else "must be at least 2"),
+    "rrt_max_nodes": (int, 1500, _positive),
+    "rrt_margin_rad": (float, 0.35, _positive),
 }
 MOCK_SCHEMA = {
     "time_constant_s": (float, 0.12, _positive),
@@ -142,6 +156,7 @@ class Config:
     kv: KVConfig = field(default_factory=KVConfig)
     rules: RulesConfig = field(default_factory=RulesConfig)
     interactions_path: Path | None = None
+    transition: "TransitionConfig | None" = None
     raw: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -252,7 +267,8 @@ def load_config(path: str | os.PathLike | None = None, driver: str | None = None
     if not isinstance(doc, dict):
         raise ConfigError(f"{path}: expected a mapping at the top level")
     v = _Validator(path, text)
-    known = {"robot", "clock", "executor", "driver", "control", "gestures", "logging", "kv", "rules"}
+    known = {"robot", "clock", "executor", "driver", "control", "gestures", "logging", "kv", "rules",
+             "transition"}
     for k in doc:
         if k not in known:
             raise v.error((str(k),), f"unknown section (known: {', '.join(sorted(known))})")
@@ -286,6 +302,15 @@ def load_config(path: str | os.PathLike | None = None, driver: str | None = None
     control = v.section(doc, ("control",), CONTROL_SCHEMA)
     gestures = v.section(doc, ("gestures",), {"directory": (str, "database/gestures", None)})
     logging_ = v.section(doc, ("logging",), LOG_SCHEMA)
+    tr = v.section(doc, ("transition",), TRANSITION_SCHEMA)
+    from .motion.rrt import RRTConfig
+    from .motion.transition import TransitionConfig
+
+    transition = TransitionConfig(
+        blend_threshold_rad=tr["blend_threshold_rad"], search_tolerance_m=tr["search_tolerance_m"],
+        verify_tolerance_m=tr["verify_tolerance_m"], budget_s=tr["budget_s"],
+        rrt=RRTConfig(step=tr["rrt_step_rad"], connect=tr["rrt_connect_rad"], n_subtrees=tr["rrt_subtrees"],
+                      max_nodes=tr["rrt_max_nodes"], margin=tr["rrt_margin_rad"]))
     kv = v.section(doc, ("kv",), KV_SCHEMA)
     kv["snapshot_path"] = _resolve(base, kv["snapshot_path"])
     rules = v.section(doc, ("rules",), RULES_SCHEMA)
@@ -305,5 +330,6 @@ def load_config(path: str | os.PathLike | None = None, driver: str | None = None
         kv=KVConfig(**kv),
         rules=RulesConfig(**rules),
         interactions_path=_resolve(base, logging_["interactions_path"]),
+        transition=transition,
         raw=doc,
     )

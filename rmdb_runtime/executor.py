@@ -53,6 +53,8 @@ class ExecutorConfig:
     layers: tuple[str, ...] = ("gaze", "gesture", "face")
     stats_window_ticks: int = 9000
     clamp_log_interval_s: float = 5.0
+    planner: str = "thread"  # thread | inline (virtual clock: plans in zero simulated time) | off
+    plan_lookahead_ticks: int = 2  # a transition starts this many ticks after it is asked for
 
 
 class PlayHandle:
@@ -68,6 +70,8 @@ class PlayHandle:
         self.started_tick: int | None = None
         self.blend_frames = 0  # length of the eq. 3.11 hand-over actually used
         self.first_frame_s: float | None = None  # clock time of its first commanded frame
+        self.transition: str | None = None  # how it was entered: blend | direct | rrt
+        self._request_tick = 0
         loop = asyncio.get_running_loop()
         self._future = loop.create_future()
         self._first_frame = loop.create_future()
@@ -149,6 +153,20 @@ class _Layer:
         self.track: _Track | None = None
         self.releases: list[_Release] = []
         self.queue: list[tuple[PlayHandle, Trajectory]] = []
+        self.pending: "_Pending | None" = None
+
+
+class _Pending:
+    """A transition being planned off the loop, to start at `apply_tick`."""
+
+    def __init__(self, handle, traj, channels, b_frames, future, apply_tick):
+        self.handle = handle
+        self.traj = traj
+        self.channels = channels
+        self.b_frames = b_frames
+        self.future = future
+        self.apply_tick = apply_tick
+        self.stopping = False  # the budget ran out: easing to a stop, then re-planning
 
 
 class TickStats:
@@ -163,6 +181,11 @@ class TickStats:
         self.clamp_position = 0
         self.clamp_velocity = 0
         self.write_failures = 0
+        self.transitions: dict[str, int] = {}
+        self.planning_s: list[float] = []  # last few thousand, for percentiles
+        self.plans_late = 0
+        self.plans_failed = 0
+        self.request_to_start_ticks: list[int] = []
 
     def record(self, lateness_s: float, compute_s: float) -> None:
         i = self.n % self.lateness_s.size
@@ -183,12 +206,29 @@ class TickStats:
             "compute_ms": {"p50": pct(comp, 50), "p99": pct(comp, 99), "max": pct(comp, 100)},
             "clamped_ticks": self.clamped_ticks, "clamp_position": self.clamp_position,
             "clamp_velocity": self.clamp_velocity, "write_failures": self.write_failures,
+            "transitions": dict(self.transitions), "plans_late": self.plans_late,
+            "plans_failed": self.plans_failed,
+            "planning_ms": {"p50": _pct(self.planning_s, 50), "p95": _pct(self.planning_s, 95),
+                            "p99": _pct(self.planning_s, 99), "max": _pct(self.planning_s, 100)},
         }
+
+    def record_plan(self, method: str, seconds: float) -> None:
+        self.transitions[method] = self.transitions.get(method, 0) + 1
+        self.planning_s = (self.planning_s + [seconds])[-5000:]
+
+
+def _pct(values, q) -> float:
+    return float(np.percentile(np.asarray(values) * 1e3, q)) if len(values) else 0.0
 
 
 class Executor:
-    def __init__(self, robot, driver, clock: Clock, config: ExecutorConfig | None = None):
+    def __init__(self, robot, driver, clock: Clock, config: ExecutorConfig | None = None,
+                 planner=None):
+        """planner: a motion.transition.TransitionPlanner for the gesture layer (thesis 3.5.4);
+        without one, interrupts hand over with the eq. 3.11 blend only."""
         self.robot = robot
+        self.planner = planner if self.__class__._planner_enabled(config) else None
+        self._pool = None
         self.driver = driver
         self.clock = clock
         self.config = config or ExecutorConfig()
@@ -210,6 +250,16 @@ class Executor:
         self._driver_state = None
         self._running = asyncio.Event()
         self.layers = self._make_layers()
+
+    @staticmethod
+    def _planner_enabled(config) -> bool:
+        return (config or ExecutorConfig()).planner != "off"
+
+    def close(self) -> None:
+        """Stop the planning worker (the daemon calls this at shutdown)."""
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
 
     def _make_layers(self) -> dict[str, _Layer]:
         layers = {}
@@ -240,7 +290,7 @@ class Executor:
         handle = PlayHandle(self, traj, layer)
         if self.holding:
             self._resume()
-        if lay.track is not None and not self.config.interruptible:
+        if (lay.track is not None or lay.pending is not None) and not self.config.interruptible:
             lay.queue.append((handle, traj))
             return handle
         self._start(lay, handle, traj)
@@ -253,7 +303,9 @@ class Executor:
                 lay.track.handle._finish("stopped")
             for handle, _ in lay.queue:
                 handle._finish("stopped")
-            lay.track, lay.releases, lay.queue = None, [], []
+            if lay.pending is not None:
+                lay.pending.handle._finish("stopped")
+            lay.track, lay.releases, lay.queue, lay.pending = None, [], [], None
         if self._base_done is not None and not self._base_done.done():
             self._base_done.set_result("stopped")
         self._base_path = None
@@ -273,7 +325,9 @@ class Executor:
                 lay.track.handle._finish("cancelled")
             for handle, _ in lay.queue:
                 handle._finish("cancelled")
-            lay.track, lay.releases, lay.queue = None, [], []
+            if lay.pending is not None:
+                lay.pending.handle._finish("cancelled")
+            lay.track, lay.releases, lay.queue, lay.pending = None, [], [], None
         self.holding, self.hold_reason = False, None
         dur = min_jerk_duration(self.position, self.neutral, self.robot.velocity_limit,
                                 self.config.shutdown_ease_s if min_duration_s is None else min_duration_s)
@@ -336,6 +390,12 @@ class Executor:
 
     # ---- internals ---------------------------------------------------------------------------
     def _start(self, lay: _Layer, handle: PlayHandle, traj: Trajectory) -> None:
+        if self.planner is not None and lay.name == "gesture" and traj.approach_s <= 0:
+            self._request_transition(lay, handle, traj)
+        else:
+            self._start_blend(lay, handle, traj)
+
+    def _start_blend(self, lay: _Layer, handle: PlayHandle, traj: Trajectory) -> None:
         m = min(self.config.blend_frames, traj.n_frames)
         ch, frames = traj.channels, traj.positions.copy()
         if traj.approach_s > 0:
@@ -375,6 +435,118 @@ class Executor:
                         a[:, j] = nxt[:, cols[c]] - prev[cols[c]] + p[j]
         # re-basing can push the continuation past a limit; the blend must not follow it there
         return np.clip(a, self.lower[ch], self.upper[ch])
+
+    # ---- planned transitions (thesis 3.5.4) ---------------------------------------------------
+    def _request_transition(self, lay: _Layer, handle: PlayHandle, traj: Trajectory) -> None:
+        """Plan from the commanded state to B's first key pose, over B's channels plus the
+        ones this layer still moves (they go to the rest pose), so the planner sees every arm
+        that moves. Inline: now. Thread: for the state `plan_lookahead_ticks` ahead, while the
+        current motion keeps playing; applied at that tick."""
+        if lay.pending is not None:
+            lay.pending.handle._finish("interrupted")
+            lay.pending = None
+        moving = [traj.channels]
+        if lay.track is not None:
+            moving.append(lay.track.channels)
+        moving += [r.channels for r in lay.releases]
+        ch = np.unique(np.concatenate(moving))
+        b = np.tile(self._base_from[ch], (traj.n_frames, 1))
+        b[:, np.searchsorted(ch, traj.channels)] = traj.positions
+        key = traj.key_frames[0] if traj.key_frames else 0
+        inline = self.config.planner == "inline"
+        ahead = 0 if inline else max(1, self.config.plan_lookahead_ticks)
+        p0, v0, a_next = self._predict(lay, ch, ahead)
+        base = self.position.copy()
+        seed = self.tick_index
+        job = (p0, v0, b, key, base, a_next, self.config.blend_frames, seed, ch)
+        if inline:
+            plan = self.planner.plan(*job[:-1], channels=ch)
+            self.stats.request_to_start_ticks.append(0)
+            self._install(lay, handle, traj, ch, b, plan)
+            return
+        if self._pool is None:
+            from concurrent.futures import ThreadPoolExecutor
+
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="rmdb-planner")
+        future = self._pool.submit(self.planner.plan, *job[:-1], channels=ch)
+        lay.pending = _Pending(handle, traj, ch, b, future, self.tick_index + ahead)
+        handle._request_tick = self.tick_index
+
+    def _predict(self, lay: _Layer, ch: np.ndarray, ahead: int):
+        """Commanded position and velocity of `ch` `ahead` ticks from now if nothing changes,
+        and the outgoing motion's frames after that (for the blend)."""
+        horizon = ahead + self.config.blend_frames + 1
+        cont = self._continuation(lay.track, ch, horizon)
+        if ahead == 0:
+            return self.position[ch].copy(), self.velocity[ch].copy(), cont
+        p = cont[ahead - 1]
+        prev = cont[ahead - 2] if ahead >= 2 else self.position[ch]
+        return p.copy(), (p - prev) / self.period_s, cont[ahead:]
+
+    def _install(self, lay, handle, traj, ch, b, plan) -> None:
+        self.stats.record_plan(plan.method, plan.planning_s)
+        if lay.track is not None and lay.track.handle is not handle:
+            lay.track.handle._finish("interrupted")
+        if plan.method == "failed":
+            self.stats.plans_failed += 1
+            handle._finish("failed")
+            log.error("no collision-free transition to %s found in %.0f ms; holding",
+                      traj.name, plan.planning_s * 1e3)
+            self.stop(f"no collision-free transition to {traj.name}")
+            return
+        frames = np.vstack([plan.frames, b[plan.key_frame:]]) if plan.key_frame < b.shape[0] \
+            else plan.frames
+        for rel in lay.releases:  # the planned track now owns these channels
+            keep = ~np.isin(rel.channels, ch)
+            rel.channels, rel.a = rel.channels[keep], rel.a[:, keep]
+        lay.releases = [r for r in lay.releases if r.channels.size]
+        handle.started_tick = self.tick_index
+        handle.blend_frames = plan.frames.shape[0]
+        handle.transition = plan.method
+        lay.track = _Track(handle, ch, frames, traj.hold_end)
+
+    def _service_pending(self, lay: _Layer) -> None:
+        pend = lay.pending
+        if pend is None or self.tick_index < pend.apply_tick:
+            return
+        if pend.future.done() and not pend.stopping:
+            lay.pending = None
+            try:
+                plan = pend.future.result()
+            except Exception as exc:  # noqa: BLE001 - a planner bug must end in a hold
+                log.exception("transition planner failed")
+                pend.handle._finish("failed")
+                self.stop(f"transition planner error: {exc}")
+                return
+            self.stats.request_to_start_ticks.append(self.tick_index - pend.handle._request_tick)
+            self._install(lay, pend.handle, pend.traj, pend.channels, pend.b_frames, plan)
+            return
+        if not pend.stopping:
+            # budget exceeded: ease to a stop along the current motion (collision-free: it is
+            # the motion already verified), then plan again from rest
+            self.stats.plans_late += 1
+            log.warning("transition plan late; easing to a stop before %s", pend.traj.name)
+            pend.stopping = True
+            self._ease_to_stop(lay)
+            return
+        stopped = lay.track is None or lay.track.finished
+        if pend.future.done() and stopped:
+            lay.pending = None  # the held stop pose stays on the layer until the new plan lands
+            self._request_transition(lay, pend.handle, pend.traj)
+
+    def _ease_to_stop(self, lay: _Layer) -> None:
+        tr = lay.track
+        if tr is None or tr.finished:
+            return
+        tr.handle._finish("interrupted")
+        n = 2 * max(1, self.config.blend_frames)
+        cont = self._continuation(tr, tr.channels, n)
+        k = np.arange(1, n + 1, dtype=float)
+        u = k - k * k / (2.0 * n)  # progress along the motion; its rate falls linearly to zero
+        pts = np.vstack([self.position[tr.channels][None], cont])
+        idx = np.arange(n + 1, dtype=float)
+        frames = np.stack([np.interp(u, idx, pts[:, j]) for j in range(tr.channels.size)], axis=1)
+        lay.track = _Track(tr.handle, tr.channels, frames, hold_end=True)
 
     def _fit_blend(self, old, ch, frames, m):
         """Choose m of eq. 3.11 so the blend respects the velocity limits.
@@ -440,6 +612,8 @@ class Executor:
             self._start(lay, handle, traj)
 
     def _compose(self, lay: _Layer, out: np.ndarray) -> None:
+        if lay.pending is not None:
+            self._service_pending(lay)
         for rel in lay.releases:
             w = rel.alpha[rel.k]
             out[rel.channels] = w * rel.a[rel.k] + (1.0 - w) * out[rel.channels]

@@ -27,7 +27,9 @@ from .gesture_library import GestureLibrary
 from .keywords import extract_keywords
 from .kv import KVError, open_store
 from .performer import Performer
+from .motion.transition import TransitionPlanner
 from .robot import load_description
+from .robot.collision import SelfCollisionChecker
 from .rules import Person, RuleSet
 from .selector import Event, InteractionLog, Selector
 
@@ -54,7 +56,12 @@ class Runtime:
         self.robot = load_description(config.robot_description)
         self.clock = make_clock(config.clock)
         self.driver = make_driver(config.driver_name, self.robot, config.driver, clock=self.clock)
-        self.executor = Executor(self.robot, self.driver, self.clock, config.executor)
+        if isinstance(self.clock, VirtualClock) and config.executor.planner == "thread":
+            config.executor.planner = "inline"  # simulated time: plans take zero time, deterministically
+        self.checker = SelfCollisionChecker(self.robot)
+        self.checker.warm_up()
+        planner = TransitionPlanner(self.robot, self.checker, config.executor.rate_hz, config.transition)
+        self.executor = Executor(self.robot, self.driver, self.clock, config.executor, planner)
         self.library = GestureLibrary(self.robot, config.gestures_directory, config.executor.rate_hz)
         self.ruleset = RuleSet(config.rules.directory)
         self.speech = SilentSpeech(self.clock)
@@ -132,6 +139,7 @@ class Runtime:
         finally:
             await self.control.close()
             self.driver.close()
+            self.executor.close()
             await self.kv.close()
             for sig in (signal.SIGTERM, signal.SIGINT):
                 loop.remove_signal_handler(sig)
