@@ -13,6 +13,8 @@
     rmdb bench drivers [--json [OUT]]                       driver and collision benchmarks
     rmdb bench executor [--seconds N] [--json [OUT]]        tick timing against a bare loop
     rmdb bench rules [--rules N] [--json [OUT]]             selection latency over N rules
+    rmdb bench transitions [--trials N] [--seed S] [--json [OUT]]   interruption planning
+    rmdb plot transition [--from A --to B --at S] --out PNG  hand speed through a transition
 
 Exit codes: 0 success, 1 the command failed (the message says why), 2 bad usage,
 3 no daemon is running.
@@ -246,6 +248,9 @@ def cmd_bench(args) -> int:
     if args.bench_cmd == "drivers":
         from .bench.drivers_bench import run as bench
         result = bench(seconds=args.seconds)
+    elif args.bench_cmd == "transitions":
+        from .bench.transitions_bench import run as bench
+        result = bench(trials=args.trials, seed=args.seed, ompl=not args.no_ompl, config_path=args.config)
     elif args.bench_cmd == "rules":
         from .bench.rules_bench import run as bench
         result = bench(n_rules=args.rules, events=args.events)
@@ -317,6 +322,11 @@ def build_parser() -> argparse.ArgumentParser:
     bd = bsub.add_parser("drivers")
     bd.add_argument("--seconds", type=float, default=3.0, help="per backend")
     bd.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    bt = bsub.add_parser("transitions")
+    bt.add_argument("--trials", type=int, default=100, help="random interrupts (plus the thesis sequence)")
+    bt.add_argument("--seed", type=int, default=0)
+    bt.add_argument("--no-ompl", action="store_true", help="skip the OMPL RRTConnect comparison")
+    bt.add_argument("--json", nargs="?", const="-", metavar="OUT")
     br = bsub.add_parser("rules")
     br.add_argument("--rules", type=int, default=200, help="synthetic rule count")
     br.add_argument("--events", type=int, default=2000)

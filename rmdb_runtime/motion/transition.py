@@ -67,9 +67,18 @@ def _fits_limits(frames, p0, vmax, rate_hz, tol=1.0) -> float:
 class TransitionPlanner:
     """Plans transitions on a robot's gesture channels with its self-collision checker."""
 
-    def __init__(self, robot, checker, rate_hz: float, config: TransitionConfig | None = None):
+    def __init__(self, robot, checker, rate_hz: float, config: TransitionConfig | None = None,
+                 use_kernel: bool = True):
+        """use_kernel: search with the compiled capsule RRT (rrt_capsules.py, nogil) instead
+        of the generic Python one (rrt.py); same algorithm."""
         self.robot = robot
         self.checker = checker
+        self.use_kernel = use_kernel
+        if use_kernel:
+            from .rrt_capsules import CapsuleRRT
+
+            self._kernel = CapsuleRRT(checker)
+            self._kernel.warm_up()
         self.rate_hz = rate_hz
         self.config = config or TransitionConfig()
         self._model = set(robot.model_channels.tolist())
@@ -176,9 +185,15 @@ class TransitionPlanner:
             return TransitionPlan(frames, self.channels, "direct", key_frame + 1, time.perf_counter() - t0)
         # 3. RRT in the model joints, the other channels interpolated
         cols = self.model_cols
-        space = self._space(base, g)
         budget = max(0.0, cfg.budget_s - (time.perf_counter() - t0))
-        res = multi_subtree_rrt(p0[cols], g[cols], space, cfg.rrt, seed=seed, budget_s=budget)
+        if self.use_kernel:
+            template = base.copy()
+            template[self.channels] = g
+            res = self._kernel.plan(p0[cols], g[cols], self.lower[cols], self.upper[cols], template,
+                                    self.channels[cols], cfg.rrt, cfg.search_tolerance_m, seed, budget)
+        else:
+            res = multi_subtree_rrt(p0[cols], g[cols], self._space(base, g), cfg.rrt, seed=seed,
+                                    budget_s=budget)
         if res.path is None:
             return TransitionPlan(np.empty((0, self.channels.size)), self.channels, "failed",
                                   key_frame, time.perf_counter() - t0, res.nodes, False)

@@ -1,0 +1,293 @@
+"""`rmdb bench transitions`: interrupt gestures of the shipped library at random ticks toward
+random next gestures and parameters, plus the thesis' SHAKE_BOTH -> FLEX_MUSCLE -> SPREAD_BOTH
+sequence with transition points every 0.33 s (4.3.2), on the virtual-clock executor with the
+transition planner inline (its own timing is measured with perf_counter).
+
+Reports planning time percentiles, the share of each method, collisions found by FCL on every
+executed frame, key-pose error, peak hand speed/acceleration through the transition next to
+the direct-connection, linear-interpolation and plain-Motion-Graph baselines (Fig. 4.21), and
+OMPL RRTConnect on the problems that needed the RRT, with the same collision checker.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import time
+
+import numpy as np
+
+from drivers import make_driver
+
+from ..clock import VirtualClock
+from ..config import load_config
+from ..executor import Executor
+from ..gesture_library import GestureLibrary
+from ..motion.blend import motion_graph_blend
+from ..motion.transition import TransitionPlanner
+from ..robot import load_description
+from ..robot.collision import SelfCollisionChecker
+from ..robot.kinematics import marker_positions
+
+RATE_HZ = 30.0
+
+
+def _random_params(info: dict, rng) -> dict:
+    out = {}
+    for k, p in info["parameters"].items():
+        if k in ("speed", "side"):
+            continue
+        v = rng.uniform(p["min"], p["max"])
+        out[k] = int(round(v)) if p["integer"] else float(v)
+    return out
+
+
+def _hands(robot, frames):
+    names = [m[0] for m in robot.markers]
+    pos = marker_positions(robot, frames)
+    return pos[:, [names.index("hand_l"), names.index("hand_r")]]
+
+
+def _speed_acc(robot, frames):
+    """Peak hand speed (m/s) and acceleration (m/s^2) over both hands."""
+    h = _hands(robot, frames)
+    v = np.linalg.norm(np.diff(h, axis=0), axis=2) * RATE_HZ
+    vel = np.diff(h, axis=0) * RATE_HZ
+    a = np.linalg.norm(np.diff(vel, axis=0), axis=2) * RATE_HZ
+    return float(v.max(initial=0.0)), float(a.max(initial=0.0))
+
+
+class _Trial:
+    def __init__(self, robot, lib, planner):
+        self.robot, self.lib, self.planner = robot, lib, planner
+        self.body = robot.part_indices("neck", "torso", "arm_l", "arm_r", "hand_l", "hand_r")
+
+    def run(self, steps):
+        """steps: [(gesture, params, tick to interrupt at or None for the last)]"""
+
+        async def main():
+            clock = VirtualClock()
+            driver = make_driver("mock", self.robot, {}, clock=clock)
+            driver.open()
+            ex = Executor(self.robot, driver, clock, _cfg(), self.planner)
+            frames, marks = [], []
+            for name, params, at in steps:
+                h = ex.play(self.lib.synthesize(name, params))
+                marks.append((len(frames), h))
+                n = at if at is not None else h.blend_frames + 45
+                frames += [ex.tick() for _ in range(n)]
+            return np.array(frames), marks, ex
+
+        return asyncio.run(main())
+
+
+def _cfg():
+    from ..executor import ExecutorConfig
+
+    return ExecutorConfig(planner="inline")
+
+
+def _baselines(robot, a_full, i, b_full, k1, n_trans, m=10):
+    """Frames around the switch for the three comparison connections of thesis 4.3.2."""
+    pre = a_full[max(0, i - 3):i + 1]
+    direct = np.vstack([pre, b_full[k1:k1 + 6]])
+    s = np.linspace(0, 1, n_trans + 1)[1:, None]
+    linear = np.vstack([pre, a_full[i] + s * (b_full[k1] - a_full[i]), b_full[k1 + 1:k1 + 6]])
+    a_next = a_full[i + 1:i + 1 + m]
+    if a_next.shape[0] < m:
+        a_next = np.vstack([a_next, np.repeat(a_full[-1:], m - a_next.shape[0], axis=0)])
+    mg = np.vstack([pre, motion_graph_blend(a_next, b_full[:m]), b_full[m:m + 6]])
+    return {"direct": direct, "linear": linear, "motion_graph": mg}
+
+
+def _full_traj(robot, lib, name, params):
+    tr = lib.synthesize(name, params)
+    f = np.tile(robot.neutral, (tr.n_frames, 1))
+    f[:, tr.channels] = tr.positions
+    return f, (tr.key_frames[0] if tr.key_frames else 0), tr
+
+
+def run(trials: int = 100, seed: int = 0, ompl: bool = True, config_path=None) -> dict:
+    cfg = load_config(config_path)
+    robot = load_description(cfg.robot_description)
+    checker = SelfCollisionChecker(robot)
+    checker.warm_up()
+    lib = GestureLibrary(robot, cfg.gestures_directory, RATE_HZ)
+    planner = TransitionPlanner(robot, checker, RATE_HZ, cfg.transition)
+    rng = np.random.default_rng(seed)
+    runner = _Trial(robot, lib, planner)
+    names = [n for n in lib.names() if lib.layer_of(n) == "gesture"]
+
+    records, problems = [], []
+    executed_frames = []
+    baseline_stats = {k: {"speed": [], "acc": [], "collisions": 0} for k in ("direct", "linear", "motion_graph")}
+    ours = {"speed": [], "acc": []}
+
+    def record(frames, marks):
+        executed_frames.append(frames)
+        bounds = [m[0] for m in marks[1:]] + [len(frames)]
+        for ((start, h), (prev_start, prev_h)), nxt in zip(zip(marks[1:], marks[:-1]), bounds[1:]):
+            n = h.blend_frames
+            completed = start + n <= nxt  # not itself interrupted before reaching B
+            b_full, k1, tr = _full_traj(robot, lib, h.trajectory.name, h.trajectory.params)
+            window = frames[max(0, start - 3):start + n + 6]
+            v, a = _speed_acc(robot, window)
+            ours["speed"].append(v)
+            ours["acc"].append(a)
+            end = start + n - 1
+            key_err = float(np.abs(frames[end, tr.channels] - tr.positions[k1]).max()) \
+                if h.transition in ("direct", "rrt") and completed else None
+            hand_err = None
+            if key_err is not None:
+                q = frames[end].copy()
+                want = q.copy()
+                want[tr.channels] = tr.positions[k1]
+                hand_err = float(np.linalg.norm(_hands(robot, q[None]) - _hands(robot, want[None]), axis=2).max())
+            # baselines switch at the same tick; A's future is taken as held (the executed frames
+            # after the switch are ours)
+            a_full = frames[:start]
+            for k, bf in _baselines(robot, np.vstack([a_full, frames[start:start + 1]]), start - 1,
+                                    b_full, k1, n).items():
+                vb, ab = _speed_acc(robot, bf)
+                baseline_stats[k]["speed"].append(vb)
+                baseline_stats[k]["acc"].append(ab)
+                baseline_stats[k]["collisions"] += int(checker.collides_batch(bf).any())
+            records.append({"method": h.transition, "key_pose_error_rad": key_err,
+                            "key_pose_hand_error_m": hand_err})
+
+    # random interrupts
+    for _ in range(trials):
+        a, b = names[rng.integers(len(names))], names[rng.integers(len(names))]
+        pa, pb = _random_params(lib.info(a), rng), _random_params(lib.info(b), rng)
+        n_a = lib.synthesize(a, pa).n_frames
+        at = int(rng.integers(1, max(2, n_a - 1)))
+        frames, marks, ex = runner.run([(a, pa, at), (b, pb, None)])
+        record(frames, marks)
+        problems.append(ex)
+    # the thesis' sequence, transition points every 0.33 s (10 ticks)
+    step = int(round(0.33 * RATE_HZ))
+    n1 = lib.synthesize("SHAKE_BOTH").n_frames
+    n2 = lib.synthesize("FLEX_MUSCLE").n_frames
+    seq = 0
+    for t1 in range(step, n1, step):
+        for t2 in range(step, n2, step):
+            frames, marks, ex = runner.run([("SHAKE_BOTH", {}, t1), ("FLEX_MUSCLE", {}, t2),
+                                            ("SPREAD_BOTH", {}, None)])
+            record(frames, marks)
+            problems.append(ex)
+            seq += 1
+
+    planning = np.concatenate([np.array(ex.stats.planning_s) for ex in problems]) * 1e3
+    methods: dict[str, int] = {}
+    for ex in problems:
+        for k, v in ex.stats.transitions.items():
+            methods[k] = methods.get(k, 0) + v
+    all_frames = np.vstack(executed_frames)
+    t0 = time.perf_counter()
+    fcl_collisions = int(sum(checker.fcl_collides(q) for q in all_frames))
+    fcl_s = time.perf_counter() - t0
+    key_errs = [r["key_pose_error_rad"] for r in records if r["key_pose_error_rad"] is not None]
+    hand_errs = [r["key_pose_hand_error_m"] for r in records if r["key_pose_hand_error_m"] is not None]
+
+    def summary(d):
+        return {"peak_hand_speed_m_s": {"mean": float(np.mean(d["speed"])), "std": float(np.std(d["speed"]))},
+                "peak_hand_acc_m_s2": {"mean": float(np.mean(d["acc"])), "std": float(np.std(d["acc"]))}}
+
+    out = {
+        "trials_random": trials, "trials_thesis_sequence": seq, "transitions": len(records),
+        "planning_ms": {q: float(np.percentile(planning, p)) for q, p in
+                        (("p50", 50), ("p95", 95), ("p99", 99), ("max", 100))},
+        "methods": methods, "rrt_share": methods.get("rrt", 0) / max(1, sum(methods.values())),
+        "failed": methods.get("failed", 0),
+        "executed_frames": int(all_frames.shape[0]), "fcl_colliding_frames": fcl_collisions,
+        "fcl_verify_s": fcl_s,
+        "key_pose_error_rad_max": float(max(key_errs, default=0.0)),
+        "key_pose_hand_error_m_max": float(max(hand_errs, default=0.0)),
+        "ours": summary(ours),
+        "baselines": {k: {**summary(v), "colliding_transitions": v["collisions"]}
+                      for k, v in baseline_stats.items()},
+    }
+    if ompl:
+        out["ompl"] = _compare_ompl(robot, checker, planner, rng)
+    return out
+
+
+def _compare_ompl(robot, checker, planner, rng, n_problems: int = 20, timeout_s: float = 2.0) -> dict:
+    """Blocked start/goal pairs (the straight line collides), solved by our RRT and by OMPL's
+    RRTConnect with the same state checker; planning-time ratio."""
+    try:
+        from ompl import base as ob
+        from ompl import geometric as og
+        from ompl import util as ou
+    except ImportError:
+        return {"skipped": "ompl is not installed (pip install ompl)"}
+    try:
+        ou.setLogLevel(ou.LogLevel.LOG_NONE)
+    except Exception:  # noqa: BLE001 - older bindings name it differently
+        pass
+    from ..motion.rrt_capsules import CapsuleRRT
+
+    kernel = CapsuleRRT(checker)
+    ch = robot.part_indices("neck", "torso", "arm_l", "arm_r", "hand_l", "hand_r")
+    planner.set_channels(ch)
+    cols = planner.model_cols
+    tol = planner.config.search_tolerance_m
+    # OMPL checks states every `resolution * extent` rad along an edge; ours every tol metres
+    # of surface travel. Match them: the joint step that moves the surface tol on average.
+    reach = checker._reach_m[ch[cols]]
+    u = rng.normal(size=(2000, cols.size))
+    u /= np.linalg.norm(u, axis=1, keepdims=True)
+    joint_step = float(np.mean(tol / (np.abs(u) @ reach)))
+    ours_s, ompl_s, solved_ours, solved_ompl = [], [], 0, 0
+    arms = robot.part_indices("arm_l", "arm_r")
+    problems = 0
+    while problems < n_problems:
+        qa, qb = robot.neutral.copy(), robot.neutral.copy()
+        qa[arms] = rng.uniform(robot.lower[arms], robot.upper[arms])
+        qb[arms] = rng.uniform(robot.lower[arms], robot.upper[arms])
+        if checker.collides(qa) or checker.collides(qb) or checker.segment_collides(qa, qb, 0.02) is None:
+            continue
+        problems += 1
+        space = planner._space(robot.neutral, qb[ch])
+        template = robot.neutral.copy()
+        template[ch] = qb[ch]
+        t = time.perf_counter()
+        res = kernel.plan(qa[ch][cols], qb[ch][cols], space.lower, space.upper, template, ch[cols],
+                          planner.config.rrt, tol, seed=problems, budget_s=timeout_s)
+        ours_s.append(time.perf_counter() - t)
+        solved_ours += res.path is not None
+
+        dim = cols.size
+        sp = ob.RealVectorStateSpace(dim)
+        bounds = ob.RealVectorBounds(dim)
+        for j in range(dim):
+            bounds.setLow(j, float(space.lower[j]))
+            bounds.setHigh(j, float(space.upper[j]))
+        sp.setBounds(bounds)
+        ss = og.SimpleSetup(sp)
+        def valid(state):
+            q = np.array([state[j] for j in range(dim)])
+            return bool(space.valid(q[None])[0])
+
+        ss.setStateValidityChecker(valid)
+        si = ss.getSpaceInformation()
+        si.setStateValidityCheckingResolution(joint_step / sp.getMaximumExtent())
+        start, goal = sp.allocState(), sp.allocState()
+        for j in range(dim):
+            start[j] = float(qa[ch][cols][j])
+            goal[j] = float(qb[ch][cols][j])
+        ss.setStartAndGoalStates(start, goal)
+        ss.setPlanner(og.RRTConnect(si))
+        t = time.perf_counter()
+        solved = ss.solve(timeout_s)
+        ompl_s.append(time.perf_counter() - t)
+        solved_ompl += bool(solved)
+    ours_ms = np.array(ours_s) * 1e3
+    ompl_ms = np.array(ompl_s) * 1e3
+    return {"problems": problems, "solved_ours": solved_ours, "solved_ompl": solved_ompl,
+            "ours_ms": {"p50": float(np.median(ours_ms)), "max": float(ours_ms.max())},
+            "ompl_rrtconnect_ms": {"p50": float(np.median(ompl_ms)), "max": float(ompl_ms.max())},
+            "median_ratio_ours_over_ompl": float(np.median(ours_ms) / np.median(ompl_ms)),
+            "ompl_check_step_rad": joint_step,
+            "note": "same start/goal pairs and state checker (numba capsules); OMPL checks states "
+                    "every ompl_check_step_rad, the joint step that moves the surface "
+                    "search_tolerance_m on average; ours is the RRT search alone"}
