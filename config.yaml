@@ -15,7 +15,7 @@ executor:
   layers: [gaze, gesture, face]   # low to high priority where masks overlap
   stats_window_ticks: 9000    # per-tick lateness/computation kept for percentiles (5 min)
   clamp_log_interval_s: 5.0   # clamps are counted always, logged at most this often
-  planner: thread             # transitions planned in a worker thread | inline | off (blend only)
+  planner: process            # transitions planned in a worker process | thread | inline | blend (no planner)
   plan_lookahead_ticks: 2     # a transition starts this many ticks after the interrupt
 
 transition:                   # interruptible motion planning (thesis 3.5.4)
@@ -23,11 +23,11 @@ transition:                   # interruptible motion planning (thesis 3.5.4)
   search_tolerance_m: 0.02    # collision sampling during the search (surface travel)
   verify_tolerance_m: 0.005   # ... when verifying the final transition
   budget_s: 0.1               # later than this: ease to a stop on the current path, re-plan
-  rrt_step_rad: 0.25          # multi-subtree RRT: edge length
+  rrt_step_rad: 0.5           # multi-subtree RRT: edge length (greedy extension in steps of this)
   rrt_connect_rad: 0.5        # subtrees join when this close
   rrt_subtrees: 4             # start, goal and random roots (the thesis' NUM_THREADS)
   rrt_max_nodes: 1500         # per search area before widening it (Fig. 3.13)
-  rrt_margin_rad: 0.35        # first search area: straight-line box grown by this
+  rrt_margin_rad: 0.6         # first search area: straight-line box grown by this
 
 driver:
   name: mock                  # mock | can | serial

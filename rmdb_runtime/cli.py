@@ -261,6 +261,14 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_plot(args) -> int:
+    from .plots import plot_transition
+
+    info = plot_transition(args.out, args.from_, args.to, args.at, config_path=args.config)
+    print(f"wrote {info['out']} ({info['method']}, {info['transition_frames']} frames)")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="rmdb", description="rmdb-runtime: android gesture runtime")
     p.add_argument("--config", help="config file (default: $RMDB_CONFIG or the shipped config.yaml)")
@@ -316,6 +324,15 @@ def build_parser() -> argparse.ArgumentParser:
     rc.add_argument("pose", help="YAML mapping channel -> value (unlisted channels neutral)")
     rc.add_argument("--json", nargs="?", const="-", metavar="OUT")
     rb.set_defaults(func=cmd_robot)
+
+    pl = sub.add_parser("plot", help="PNG plots")
+    plsub = pl.add_subparsers(dest="plot_cmd", required=True)
+    pt = plsub.add_parser("transition", help="hand speed through a transition (Fig. 4.19)")
+    pt.add_argument("--from", dest="from_", default="FLEX_MUSCLE")
+    pt.add_argument("--to", default="SPREAD_BOTH")
+    pt.add_argument("--at", type=float, default=1.0, help="interrupt after this many seconds")
+    pt.add_argument("--out", required=True)
+    pl.set_defaults(func=cmd_plot)
 
     b = sub.add_parser("bench", help="benchmarks (print JSON)")
     bsub = b.add_subparsers(dest="bench_cmd", required=True)

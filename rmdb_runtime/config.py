@@ -36,8 +36,8 @@ EXECUTOR_SCHEMA = {
                else f"must list distinct layers from {sorted(LAYER_PARTS)}"),
     "stats_window_ticks": (int, 9000, _positive),
     "clamp_log_interval_s": (float, 5.0, _non_negative),
-    "planner": (str, "thread", lambda v: None if v in ("thread", "inline", "off")
-                else "must be thread, inline or off"),
+    "planner": (str, "process", lambda v: None if v in ("process", "thread", "inline", "blend")
+                else "must be process, thread, inline or blend"),
     "plan_lookahead_ticks": (int, 2, _positive),
 }
 TRANSITION_SCHEMA = {
@@ -45,11 +45,11 @@ TRANSITION_SCHEMA = {
     "search_tolerance_m": (float, 0.02, _positive),
     "verify_tolerance_m": (float, 0.005, _positive),
     "budget_s": (float, 0.1, _positive),
-    "rrt_step_rad": (float, 0.25, _positive),
+    "rrt_step_rad": (float, 0.5, _positive),
     "rrt_connect_rad": (float, 0.5, _positive),
     "rrt_subtrees": (int, 4, lambda v: None if v >= 2 else "must be at least 2"),
     "rrt_max_nodes": (int, 1500, _positive),
-    "rrt_margin_rad": (float, 0.35, _positive),
+    "rrt_margin_rad": (float, 0.6, _positive),
 }
 MOCK_SCHEMA = {
     "time_constant_s": (float, 0.12, _positive),

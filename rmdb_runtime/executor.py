@@ -53,7 +53,7 @@ class ExecutorConfig:
     layers: tuple[str, ...] = ("gaze", "gesture", "face")
     stats_window_ticks: int = 9000
     clamp_log_interval_s: float = 5.0
-    planner: str = "thread"  # thread | inline (virtual clock: plans in zero simulated time) | off
+    planner: str = "process"  # process | thread | inline (virtual clock) | blend (eq. 3.11 only)
     plan_lookahead_ticks: int = 2  # a transition starts this many ticks after it is asked for
 
 
@@ -223,11 +223,14 @@ def _pct(values, q) -> float:
 
 class Executor:
     def __init__(self, robot, driver, clock: Clock, config: ExecutorConfig | None = None,
-                 planner=None):
+                 planner=None, remote=None):
         """planner: a motion.transition.TransitionPlanner for the gesture layer (thesis 3.5.4);
-        without one, interrupts hand over with the eq. 3.11 blend only."""
+        without one, interrupts hand over with the eq. 3.11 blend only. remote: a
+        planner.ProcessPlanner used instead of a worker thread when config.planner is
+        "process" (the local planner still serves inline re-plans and the fallback)."""
         self.robot = robot
         self.planner = planner if self.__class__._planner_enabled(config) else None
+        self.remote = remote
         self._pool = None
         self.driver = driver
         self.clock = clock
@@ -253,13 +256,16 @@ class Executor:
 
     @staticmethod
     def _planner_enabled(config) -> bool:
-        return (config or ExecutorConfig()).planner != "off"
+        return (config or ExecutorConfig()).planner != "blend"
 
     def close(self) -> None:
         """Stop the planning worker (the daemon calls this at shutdown)."""
         if self._pool is not None:
             self._pool.shutdown(wait=False, cancel_futures=True)
             self._pool = None
+        if self.remote is not None:
+            self.remote.close()
+            self.remote = None
 
     def _make_layers(self) -> dict[str, _Layer]:
         layers = {}
@@ -464,11 +470,14 @@ class Executor:
             self.stats.request_to_start_ticks.append(0)
             self._install(lay, handle, traj, ch, b, plan)
             return
-        if self._pool is None:
-            from concurrent.futures import ThreadPoolExecutor
+        if self.config.planner == "process" and self.remote is not None:
+            future = self.remote.submit(*job[:-1], channels=ch)
+        else:
+            if self._pool is None:
+                from concurrent.futures import ThreadPoolExecutor
 
-            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="rmdb-planner")
-        future = self._pool.submit(self.planner.plan, *job[:-1], channels=ch)
+                self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="rmdb-planner")
+            future = self._pool.submit(self.planner.plan, *job[:-1], channels=ch)
         lay.pending = _Pending(handle, traj, ch, b, future, self.tick_index + ahead)
         handle._request_tick = self.tick_index
 

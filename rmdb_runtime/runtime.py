@@ -56,12 +56,18 @@ class Runtime:
         self.robot = load_description(config.robot_description)
         self.clock = make_clock(config.clock)
         self.driver = make_driver(config.driver_name, self.robot, config.driver, clock=self.clock)
-        if isinstance(self.clock, VirtualClock) and config.executor.planner == "thread":
+        if isinstance(self.clock, VirtualClock) and config.executor.planner in ("thread", "process"):
             config.executor.planner = "inline"  # simulated time: plans take zero time, deterministically
         self.checker = SelfCollisionChecker(self.robot)
         self.checker.warm_up()
         planner = TransitionPlanner(self.robot, self.checker, config.executor.rate_hz, config.transition)
-        self.executor = Executor(self.robot, self.driver, self.clock, config.executor, planner)
+        remote = None
+        if config.executor.planner == "process":
+            from .planner import ProcessPlanner
+
+            remote = ProcessPlanner(config.robot_description, config.executor.rate_hz, config.transition)
+            remote.warm_up()
+        self.executor = Executor(self.robot, self.driver, self.clock, config.executor, planner, remote)
         self.library = GestureLibrary(self.robot, config.gestures_directory, config.executor.rate_hz)
         self.ruleset = RuleSet(config.rules.directory)
         self.speech = SilentSpeech(self.clock)

@@ -98,7 +98,7 @@ def daemon(tmp_path):
     sock = tmp_path / "control.sock"
     from rmdb_runtime.control import request
 
-    for _ in range(400):
+    for _ in range(1200):  # a first start on a fresh machine compiles the numba kernels
         if proc.poll() is not None:
             raise RuntimeError(f"daemon exited early: {proc.stderr.read()}")
         if sock.exists():

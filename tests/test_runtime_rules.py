@@ -171,7 +171,7 @@ def test_daemon_on_redis_survives_redis_restarting(tmp_path, redis_server):
                             cwd=REPO, stderr=subprocess.PIPE, text=True)
     sock = tmp_path / "control.sock"
     try:
-        for _ in range(400):
+        for _ in range(1200):
             if sock.exists():
                 try:
                     request(sock, "ping", timeout_s=1)

@@ -168,3 +168,30 @@ def test_a_late_plan_eases_to_a_stop_and_replans(robot, checker, lib):
     assert h.transition is not None and h.outcome in (None, "completed")
     assert not checker.collides_batch(cmd).any()
     assert np.all(np.abs(np.diff(cmd, axis=0)) * 30 <= robot.velocity_limit + 1e-9)
+
+
+def test_planning_in_a_worker_process_starts_within_the_lookahead(robot, planner, lib):
+    from rmdb_runtime.planner import ProcessPlanner
+    from rmdb_runtime.robot import DEFAULT_DESCRIPTION
+
+    remote = ProcessPlanner(DEFAULT_DESCRIPTION, 30.0, planner.config)
+    remote.warm_up()
+
+    async def main():
+        clock = MonotonicClock()
+        driver = make_driver("mock", robot, {}, clock=clock)
+        driver.open()
+        ex = Executor(robot, driver, clock, ExecutorConfig(planner="process"), planner, remote)
+        task = asyncio.create_task(ex.run())
+        handles = []
+        for name in ("SHAKE_BOTH", "FLEX_MUSCLE", "SPREAD_BOTH"):
+            handles.append(ex.play(lib.synthesize(name)))
+            await asyncio.sleep(0.5)
+        task.cancel()
+        ex.close()
+        return ex.stats, handles, driver.recording()["commanded"]
+
+    stats, handles, cmd = run(main())
+    assert all(h.transition in ("blend", "direct", "rrt") for h in handles)
+    assert stats.plans_late == 0 and max(stats.request_to_start_ticks) == 2
+    assert np.all(np.abs(np.diff(cmd, axis=0)) * 30 <= robot.velocity_limit + 1e-9)

@@ -32,6 +32,8 @@ from ..gesture_library import GestureLibrary
 from ..robot import load_description
 
 SEGMENT_S = 1.0
+PRESYNTH = False
+SWITCH_INTERVAL_S = 0.0002  # True: synthesise on the loop (to separate GIL effects)
 
 
 def _summary(late_s: list[float], missed: int, compute_s: list[float] | None = None) -> dict:
@@ -68,7 +70,10 @@ async def _interrupter(executor, library, every_s, clock):
     n = 0
     while True:
         name = names[rng.integers(len(names))]
-        traj = await asyncio.to_thread(library.synthesize, name, {})
+        spec = library.info(name)["parameters"]
+        params = {k: float(rng.uniform(p["min"], p["max"])) for k, p in spec.items()
+                  if not p["integer"] and k not in ("speed", "side")}
+        traj = await asyncio.to_thread(library.synthesize, name, params)
         executor.play(traj, "gesture")
         n += 1
         executor._bench_interrupts = n
@@ -77,11 +82,26 @@ async def _interrupter(executor, library, every_s, clock):
 
 async def _measure(seconds: float, config_path) -> dict:
     cfg = load_config(config_path)
+    import sys
+
+    sys.setswitchinterval(SWITCH_INTERVAL_S)  # as the daemon does (runtime.py)
     robot = load_description(cfg.robot_description)
     clock = MonotonicClock()
     driver = make_driver("mock", robot, cfg.driver_options["mock"], clock=clock)
     driver.open()
-    ex = Executor(robot, driver, clock, cfg.executor)
+    from ..motion.transition import TransitionPlanner
+    from ..robot.collision import SelfCollisionChecker
+
+    checker = SelfCollisionChecker(robot)
+    checker.warm_up()
+    planner = TransitionPlanner(robot, checker, cfg.executor.rate_hz, cfg.transition)
+    remote = None
+    if cfg.executor.planner == "process":
+        from ..planner import ProcessPlanner
+
+        remote = ProcessPlanner(cfg.robot_description, cfg.executor.rate_hz, cfg.transition)
+        remote.warm_up()
+    ex = Executor(robot, driver, clock, cfg.executor, planner, remote)
     library = GestureLibrary(robot, cfg.gestures_directory, cfg.executor.rate_hz)
     ex.tick()  # warm up numba and numpy paths before timing
     period = ex.period_s
@@ -107,10 +127,20 @@ async def _measure(seconds: float, config_path) -> dict:
         ex_missed += ex.stats.missed - m0
         elapsed += seg
     driver.close()
+    ex.close()
     bare = _summary(bare_late, bare_missed)
     exe = _summary(ex_late, ex_missed, ex_comp)
     exe["interrupts"] = interrupts
     exe["clamped_ticks"] = ex.stats.clamped_ticks
+    r2s = np.array(ex.stats.request_to_start_ticks or [0])
+    exe["interrupt_to_first_setpoint_ticks"] = {"p50": float(np.percentile(r2s, 50)),
+                                                "p99": float(np.percentile(r2s, 99)),
+                                                "max": int(r2s.max())}
+    st = ex.stats.summary()
+    exe["transitions"] = st["transitions"]
+    exe["planning_ms"] = st["planning_ms"]
+    exe["plans_late"] = st["plans_late"]
+    exe["planner"] = cfg.executor.planner
     return {
         "seconds": seconds, "rate_hz": cfg.executor.rate_hz, "segment_s": SEGMENT_S,
         "bare_loop": bare, "executor": exe,
@@ -168,6 +198,8 @@ def run(seconds: float = 10.0, config_path=None) -> dict:
     result["daemon"] = _daemon_rss_mb(config_path)
     result["goals"] = {
         "p99_within_1.5x_bare": result["p99_ratio_executor_over_bare"] <= 1.5,
+        "interrupt_to_first_setpoint_p99_at_most_2_ticks":
+            result["executor"]["interrupt_to_first_setpoint_ticks"]["p99"] <= 2,
         "no_tick_compute_over_2ms": result["executor"]["compute_ms"]["over_2ms"] == 0,
         "daemon_under_400MB": (result["daemon"]["rss_mb"] or 1e9) < 400,
     }

@@ -41,12 +41,12 @@ class Space:
 
 @dataclass
 class RRTConfig:
-    step: float = 0.25  # maximum edge length (state-space units: rad for the robot)
+    step: float = 0.5  # maximum edge length (state-space units: rad for the robot)
     connect: float = 0.5  # subtrees join when nodes are this close and the edge is free
     n_subtrees: int = 4  # start, goal and n-2 random roots (the thesis' NUM_THREADS)
     max_nodes: int = 1500  # per search area (MAX_CONFIGS)
     goal_bias: float = 0.2  # chance of steering toward the other main root
-    margin: float = 0.35  # first limited area: straight-line box grown by this much
+    margin: float = 0.6  # first limited area: straight-line box grown by this much
     widen: float = 2.5  # growth of the margin when a search area fails
     max_widen: int = 3  # widenings before giving up (the last one is the full box)
     smooth_iters: int = 40  # shortcut attempts

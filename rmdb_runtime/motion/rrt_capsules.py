@@ -84,6 +84,37 @@ def _nearest(nodes, tree_of, n, t, x):
 
 
 @numba.njit(cache=True, nogil=True)
+def _grow(nodes, parent, tree_of, n, start, target, tree, step, max_nodes, template, cols, model,
+          radii, pairs, reach, tol, new):
+    """EXTEND, greedily: step from node `start` toward `target` while the edges are free (at
+    most until it is reached). Returns the index of the last node added, or -1."""
+    dim = target.size
+    last = -1
+    cur = start
+    while n < max_nodes:
+        dist = 0.0
+        for j in range(dim):
+            dist += (target[j] - nodes[cur, j]) ** 2
+        dist = math.sqrt(dist)
+        if dist < 1e-9:
+            break
+        f = min(1.0, step / dist)
+        for j in range(dim):
+            new[j] = nodes[cur, j] + f * (target[j] - nodes[cur, j])
+        if not _edge_free(nodes[cur], new, template, cols, model, radii, pairs, reach, tol):
+            break
+        nodes[n] = new
+        parent[n] = cur
+        tree_of[n] = tree
+        cur = n
+        last = n
+        n += 1
+        if f >= 1.0:
+            break
+    return last
+
+
+@numba.njit(cache=True, nogil=True)
 def _search(q_init, q_goal, lo, hi, template, cols, model, radii, pairs, reach, tol,
             step, connect, n_sub, max_nodes, goal_bias, deadline_ns, seed):
     """One search area. Returns (nodes, parent, n, joins (J, 2), n_joins, connected)."""
@@ -137,27 +168,22 @@ def _search(q_init, q_goal, lo, hi, template, cols, model, radii, pairs, reach, 
                 for j in range(dim):
                     target[j] = lo[j] + np.random.random() * (hi[j] - lo[j])
             near = _nearest(nodes, tree_of, n, t, target)
-            dist = 0.0
-            for j in range(dim):
-                dist += (target[j] - nodes[near, j]) ** 2
-            dist = math.sqrt(dist)
-            if dist < 1e-9:
+            i = _grow(nodes, parent, tree_of, n, near, target, t, step, max_nodes, template, cols,
+                      model, radii, pairs, reach, tol, new)
+            if i < 0:
                 continue
-            f = min(1.0, step / dist)
-            for j in range(dim):
-                new[j] = nodes[near, j] + f * (target[j] - nodes[near, j])
-            if not _edge_free(nodes[near], new, template, cols, model, radii, pairs, reach, tol):
-                continue
-            i = n
-            nodes[i] = new
-            parent[i] = near
-            tree_of[i] = t
-            n += 1
-            # SEARCH_AND_CHECK: join the new node to the nearest node of every other subtree
+            n = i + 1
+            # SEARCH_AND_CHECK: every other subtree grows greedily toward the new node (the
+            # RRT-Connect "connect" step) and joins it when it gets within `connect`
             for tj in range(n_trees):
                 if tj == t or _find(comp, tj) == _find(comp, t):
                     continue
                 m = _nearest(nodes, tree_of, n, tj, nodes[i])
+                last = _grow(nodes, parent, tree_of, n, m, nodes[i], tj, step, max_nodes, template,
+                             cols, model, radii, pairs, reach, tol, new)
+                if last >= 0:
+                    n = last + 1
+                    m = last
                 dd = 0.0
                 for j in range(dim):
                     dd += (nodes[m, j] - nodes[i, j]) ** 2

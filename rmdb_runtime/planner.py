@@ -1,0 +1,54 @@
+"""Transition planning off the event loop, in a worker process.
+
+A worker thread shares the GIL with the loop: the pure-Python parts of planning (spline fits,
+verification loops) then delay ticks by up to the interpreter's switch interval. A process
+does not, so `executor.planner: process` is the default for the daemon. The worker builds its
+own TransitionPlanner from the robot description once (numba kernels load from the on-disk
+cache) and answers plan requests; results are plain arrays, so the round trip costs ~1 ms.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from concurrent.futures import Future, ProcessPoolExecutor
+
+_worker = None
+
+
+def _init(description_path: str, rate_hz: float, transition_config) -> None:
+    global _worker
+    from .motion.transition import TransitionPlanner
+    from .robot import load_description
+    from .robot.collision import SelfCollisionChecker
+
+    robot = load_description(description_path)
+    checker = SelfCollisionChecker(robot)
+    checker.warm_up()
+    _worker = TransitionPlanner(robot, checker, rate_hz, transition_config)
+
+
+def _plan(args: tuple, kwargs: dict):
+    return _worker.plan(*args, **kwargs)
+
+
+def _ping() -> bool:
+    return _worker is not None
+
+
+class ProcessPlanner:
+    """submit(*args, **kwargs) -> Future of TransitionPlanner.plan(*args, **kwargs)."""
+
+    def __init__(self, description_path, rate_hz: float, transition_config):
+        ctx = multiprocessing.get_context("spawn")  # no fork of a threaded, running loop
+        self.pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_init,
+                                        initargs=(str(description_path), rate_hz, transition_config))
+
+    def warm_up(self, timeout_s: float = 120.0) -> None:
+        """Start the worker and wait until its planner is built."""
+        self.pool.submit(_ping).result(timeout=timeout_s)
+
+    def submit(self, *args, **kwargs) -> Future:
+        return self.pool.submit(_plan, args, kwargs)
+
+    def close(self) -> None:
+        self.pool.shutdown(wait=False, cancel_futures=True)
