@@ -226,7 +226,11 @@ def _compare_ompl(robot, checker, planner, rng, n_problems: int = 20, timeout_s:
         pass
     from ..motion.rrt_capsules import CapsuleRRT
 
+    from dataclasses import replace
+
     kernel = CapsuleRRT(checker)
+    kernel.warm_up()
+    search_cfg = replace(planner.config.rrt, smooth_iters=0)  # OMPL's solve() does not simplify
     ch = robot.part_indices("neck", "torso", "arm_l", "arm_r", "hand_l", "hand_r")
     planner.set_channels(ch)
     cols = planner.model_cols
@@ -237,7 +241,7 @@ def _compare_ompl(robot, checker, planner, rng, n_problems: int = 20, timeout_s:
     u = rng.normal(size=(2000, cols.size))
     u /= np.linalg.norm(u, axis=1, keepdims=True)
     joint_step = float(np.mean(tol / (np.abs(u) @ reach)))
-    ours_s, ompl_s, solved_ours, solved_ompl = [], [], 0, 0
+    ours_s, ompl_s, smoothed_s, solved_ours, solved_ompl = [], [], [], 0, 0
     arms = robot.part_indices("arm_l", "arm_r")
     problems = 0
     while problems < n_problems:
@@ -252,9 +256,13 @@ def _compare_ompl(robot, checker, planner, rng, n_problems: int = 20, timeout_s:
         template[ch] = qb[ch]
         t = time.perf_counter()
         res = kernel.plan(qa[ch][cols], qb[ch][cols], space.lower, space.upper, template, ch[cols],
-                          planner.config.rrt, tol, seed=problems, budget_s=timeout_s)
+                          search_cfg, tol, seed=problems, budget_s=timeout_s)
         ours_s.append(time.perf_counter() - t)
         solved_ours += res.path is not None
+        t = time.perf_counter()
+        kernel.plan(qa[ch][cols], qb[ch][cols], space.lower, space.upper, template, ch[cols],
+                    planner.config.rrt, tol, seed=problems, budget_s=timeout_s)
+        smoothed_s.append(time.perf_counter() - t)
 
         dim = cols.size
         sp = ob.RealVectorStateSpace(dim)
@@ -285,9 +293,12 @@ def _compare_ompl(robot, checker, planner, rng, n_problems: int = 20, timeout_s:
     ompl_ms = np.array(ompl_s) * 1e3
     return {"problems": problems, "solved_ours": solved_ours, "solved_ompl": solved_ompl,
             "ours_ms": {"p50": float(np.median(ours_ms)), "max": float(ours_ms.max())},
+            "ours_with_smoothing_ms": {"p50": float(np.median(smoothed_s) * 1e3),
+                                       "max": float(np.max(smoothed_s) * 1e3)},
             "ompl_rrtconnect_ms": {"p50": float(np.median(ompl_ms)), "max": float(ompl_ms.max())},
             "median_ratio_ours_over_ompl": float(np.median(ours_ms) / np.median(ompl_ms)),
             "ompl_check_step_rad": joint_step,
             "note": "same start/goal pairs and state checker (numba capsules); OMPL checks states "
                     "every ompl_check_step_rad, the joint step that moves the surface "
-                    "search_tolerance_m on average; ours is the RRT search alone"}
+                    "search_tolerance_m on average; both times are the search alone (OMPL's "
+                    "solve() does not simplify); ours_with_smoothing adds SMOOTH shortcutting"}

@@ -256,6 +256,14 @@ def _dijkstra(nodes, parent, n, joins, nj):
 
 
 @numba.njit(cache=True, nogil=True)
+def _path_free(path, template, cols, model, radii, pairs, reach, tol):
+    for i in range(path.shape[0] - 1):
+        if not _edge_free(path[i], path[i + 1], template, cols, model, radii, pairs, reach, tol):
+            return False
+    return True
+
+
+@numba.njit(cache=True, nogil=True)
 def _shortcut(path, template, cols, model, radii, pairs, reach, tol, iters, seed):
     np.random.seed(seed + 7919)
     keep = np.ones(path.shape[0], np.bool_)
@@ -278,8 +286,12 @@ class CapsuleRRT:
     """multi_subtree_rrt(...) for a SelfCollisionChecker's model: C-space = `cols` (channels
     of the 42-frame), the other channels fixed at `template`."""
 
-    def __init__(self, checker):
+    def __init__(self, checker, lazy_factor: float = 3.0):
+        """lazy_factor: the search checks edges this many times coarser and verifies the
+        final path at full resolution (a lazy collision check); 1 disables it."""
         self.checker = checker
+        self.lazy_factor = lazy_factor
+        self.lazy_misses = 0  # coarse paths that failed the full check (searched again)
 
     def plan(self, q_init, q_goal, lower, upper, template, cols, cfg: RRTConfig,
              tolerance_m: float, seed: int = 0, budget_s: float | None = None) -> RRTResult:
@@ -293,17 +305,24 @@ class CapsuleRRT:
             full = area == cfg.max_widen
             lo = lower if full else np.maximum(lower, np.minimum(q_init, q_goal) - margin)
             hi = upper if full else np.minimum(upper, np.maximum(q_init, q_goal) + margin)
-            nodes, parent, n, joins, nj, ok = _search(
-                q_init, q_goal, lo, hi, template, cols, ch._model, ch.radii, ch.pairs, reach,
-                tolerance_m, cfg.step, cfg.connect, cfg.n_subtrees, cfg.max_nodes, cfg.goal_bias,
-                deadline, seed + area)
-            total += n
-            if ok:
+            # lazy first: search with edges checked `lazy_factor` times coarser, then verify
+            # the found path at full resolution; if an edge fails, search again at full
+            for tol in ((tolerance_m * self.lazy_factor, tolerance_m) if self.lazy_factor > 1
+                        else (tolerance_m,)):
+                nodes, parent, n, joins, nj, ok = _search(
+                    q_init, q_goal, lo, hi, template, cols, ch._model, ch.radii, ch.pairs, reach,
+                    tol, cfg.step, cfg.connect, cfg.n_subtrees, cfg.max_nodes, cfg.goal_bias,
+                    deadline, seed + area)
+                total += n
+                if not ok:
+                    continue
                 path = _dijkstra(nodes, parent, n, joins, nj)
-                if path.shape[0]:
+                if path.shape[0] and (tol == tolerance_m or _path_free(
+                        path, template, cols, ch._model, ch.radii, ch.pairs, reach, tolerance_m)):
                     path = _shortcut(path, template, cols, ch._model, ch.radii, ch.pairs, reach,
                                      tolerance_m, cfg.smooth_iters, seed)
                     return RRTResult(path, total, area + 1, time.perf_counter() - t0, nj)
+                self.lazy_misses += 1
             if deadline and time.perf_counter_ns() > deadline:
                 break
             margin *= cfg.widen
