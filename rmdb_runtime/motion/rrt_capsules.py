@@ -15,22 +15,31 @@ import time
 import numba
 import numpy as np
 
-from ..robot.collision import first_collision, fk_segments
+from ..robot.collision import first_collision, fk_segments_into
 from .rrt import RRTConfig, RRTResult
 
 
 @numba.njit(cache=True, nogil=True)
-def _pose_free(x, template, cols, model, radii, pairs):
-    q = template.copy()
+def workspace(template, model):
+    """Buffers for _pose_free: the full pose, FK frames and capsule segments."""
+    parent, origin, axis, channel, link_frame, link_a, link_b = model
+    f = parent.shape[0]
+    return (template.copy(), np.empty((f, 3, 3)), np.empty((f, 3)), np.empty((3, 3)),
+            np.empty((link_frame.shape[0], 2, 3)))
+
+
+@numba.njit(cache=True, nogil=True)
+def _pose_free(x, ws, cols, model, radii, pairs):
+    q, rot, pos, r, out = ws
     for j in range(cols.size):
         q[cols[j]] = x[j]
     parent, origin, axis, channel, link_frame, link_a, link_b = model
-    seg = fk_segments(q, parent, origin, axis, channel, link_frame, link_a, link_b)
+    seg = fk_segments_into(q, parent, origin, axis, channel, link_frame, link_a, link_b, rot, pos, r, out)
     return first_collision(seg, radii, pairs) < 0
 
 
 @numba.njit(cache=True, nogil=True)
-def _edge_free(a, b, template, cols, model, radii, pairs, reach, tol):
+def _edge_free(a, b, ws, cols, model, radii, pairs, reach, tol):
     """Straight edge a-b sampled so no surface point moves more than tol between samples.
 
     Samples are visited coarse to fine (the end point, then odd multiples of halving strides),
@@ -44,7 +53,7 @@ def _edge_free(a, b, template, cols, model, radii, pairs, reach, tol):
     x = np.empty(a.size)
     for j in range(a.size):
         x[j] = b[j]
-    if not _pose_free(x, template, cols, model, radii, pairs):
+    if not _pose_free(x, ws, cols, model, radii, pairs):
         return False
     stride = 1
     while stride * 2 < n:
@@ -54,7 +63,7 @@ def _edge_free(a, b, template, cols, model, radii, pairs, reach, tol):
             f = s / n
             for j in range(a.size):
                 x[j] = a[j] + f * (b[j] - a[j])
-            if not _pose_free(x, template, cols, model, radii, pairs):
+            if not _pose_free(x, ws, cols, model, radii, pairs):
                 return False
         stride //= 2
     return True
@@ -84,7 +93,7 @@ def _nearest(nodes, tree_of, n, t, x):
 
 
 @numba.njit(cache=True, nogil=True)
-def _grow(nodes, parent, tree_of, n, start, target, tree, step, max_nodes, template, cols, model,
+def _grow(nodes, parent, tree_of, n, start, target, tree, step, max_nodes, ws, cols, model,
           radii, pairs, reach, tol, new):
     """EXTEND, greedily: step from node `start` toward `target` while the edges are free (at
     most until it is reached). Returns the index of the last node added, or -1."""
@@ -101,7 +110,7 @@ def _grow(nodes, parent, tree_of, n, start, target, tree, step, max_nodes, templ
         f = min(1.0, step / dist)
         for j in range(dim):
             new[j] = nodes[cur, j] + f * (target[j] - nodes[cur, j])
-        if not _edge_free(nodes[cur], new, template, cols, model, radii, pairs, reach, tol):
+        if not _edge_free(nodes[cur], new, ws, cols, model, radii, pairs, reach, tol):
             break
         nodes[n] = new
         parent[n] = cur
@@ -119,6 +128,7 @@ def _search(q_init, q_goal, lo, hi, template, cols, model, radii, pairs, reach, 
             step, connect, n_sub, max_nodes, goal_bias, deadline_ns, seed):
     """One search area. Returns (nodes, parent, n, joins (J, 2), n_joins, connected)."""
     np.random.seed(seed)
+    ws = workspace(template, model)
     dim = q_init.size
     cap = max_nodes + n_sub + 8
     nodes = np.empty((cap, dim))
@@ -138,7 +148,7 @@ def _search(q_init, q_goal, lo, hi, template, cols, model, radii, pairs, reach, 
         tries += 1
         for j in range(dim):
             x[j] = lo[j] + np.random.random() * (hi[j] - lo[j])
-        if _pose_free(x, template, cols, model, radii, pairs):
+        if _pose_free(x, ws, cols, model, radii, pairs):
             nodes[n] = x
             tree_of[n] = n
             n += 1
@@ -146,7 +156,7 @@ def _search(q_init, q_goal, lo, hi, template, cols, model, radii, pairs, reach, 
     d0 = 0.0
     for j in range(dim):
         d0 += (q_goal[j] - q_init[j]) ** 2
-    if math.sqrt(d0) <= connect and _edge_free(q_init, q_goal, template, cols, model, radii, pairs, reach, tol):
+    if math.sqrt(d0) <= connect and _edge_free(q_init, q_goal, ws, cols, model, radii, pairs, reach, tol):
         joins[nj, 0], joins[nj, 1] = 0, 1
         nj += 1
         comp[_find(comp, 0)] = _find(comp, 1)
@@ -168,7 +178,7 @@ def _search(q_init, q_goal, lo, hi, template, cols, model, radii, pairs, reach, 
                 for j in range(dim):
                     target[j] = lo[j] + np.random.random() * (hi[j] - lo[j])
             near = _nearest(nodes, tree_of, n, t, target)
-            i = _grow(nodes, parent, tree_of, n, near, target, t, step, max_nodes, template, cols,
+            i = _grow(nodes, parent, tree_of, n, near, target, t, step, max_nodes, ws, cols,
                       model, radii, pairs, reach, tol, new)
             if i < 0:
                 continue
@@ -179,7 +189,7 @@ def _search(q_init, q_goal, lo, hi, template, cols, model, radii, pairs, reach, 
                 if tj == t or _find(comp, tj) == _find(comp, t):
                     continue
                 m = _nearest(nodes, tree_of, n, tj, nodes[i])
-                last = _grow(nodes, parent, tree_of, n, m, nodes[i], tj, step, max_nodes, template,
+                last = _grow(nodes, parent, tree_of, n, m, nodes[i], tj, step, max_nodes, ws,
                              cols, model, radii, pairs, reach, tol, new)
                 if last >= 0:
                     n = last + 1
@@ -188,7 +198,7 @@ def _search(q_init, q_goal, lo, hi, template, cols, model, radii, pairs, reach, 
                 for j in range(dim):
                     dd += (nodes[m, j] - nodes[i, j]) ** 2
                 if math.sqrt(dd) <= connect and nj < joins.shape[0] and \
-                        _edge_free(nodes[i], nodes[m], template, cols, model, radii, pairs, reach, tol):
+                        _edge_free(nodes[i], nodes[m], ws, cols, model, radii, pairs, reach, tol):
                     joins[nj, 0], joins[nj, 1] = i, m
                     nj += 1
                     comp[_find(comp, t)] = _find(comp, tj)
@@ -257,8 +267,9 @@ def _dijkstra(nodes, parent, n, joins, nj):
 
 @numba.njit(cache=True, nogil=True)
 def _path_free(path, template, cols, model, radii, pairs, reach, tol):
+    ws = workspace(template, model)
     for i in range(path.shape[0] - 1):
-        if not _edge_free(path[i], path[i + 1], template, cols, model, radii, pairs, reach, tol):
+        if not _edge_free(path[i], path[i + 1], ws, cols, model, radii, pairs, reach, tol):
             return False
     return True
 
@@ -266,6 +277,7 @@ def _path_free(path, template, cols, model, radii, pairs, reach, tol):
 @numba.njit(cache=True, nogil=True)
 def _shortcut(path, template, cols, model, radii, pairs, reach, tol, iters, seed):
     np.random.seed(seed + 7919)
+    ws = workspace(template, model)
     keep = np.ones(path.shape[0], np.bool_)
     for _ in range(iters):
         idx = np.flatnonzero(keep)
@@ -277,7 +289,7 @@ def _shortcut(path, template, cols, model, radii, pairs, reach, tol, iters, seed
             a, b = b, a
         if b - a < 2:
             continue
-        if _edge_free(path[idx[a]], path[idx[b]], template, cols, model, radii, pairs, reach, tol):
+        if _edge_free(path[idx[a]], path[idx[b]], ws, cols, model, radii, pairs, reach, tol):
             keep[idx[a + 1:b]] = False
     return path[keep]
 

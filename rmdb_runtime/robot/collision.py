@@ -96,13 +96,10 @@ def batch_collides(segments, radii, pairs):
 
 
 @numba.njit(cache=True, nogil=True)
-def fk_segments(q, parent, origin, axis, channel, link_frame, link_a, link_b):
-    """Capsule end points (L, 2, 3) of one 42-channel pose: the numba twin of
-    kinematics.capsule_segments (explicit 3x3 loops: no BLAS calls, no temporaries)."""
+def fk_segments_into(q, parent, origin, axis, channel, link_frame, link_a, link_b, rot, pos, r, out):
+    """fk_segments writing into caller-owned buffers (rot (F,3,3), pos (F,3), r (3,3),
+    out (L,2,3)): planners call it millions of times and must not allocate."""
     n_frames = parent.shape[0]
-    rot = np.empty((n_frames, 3, 3))
-    pos = np.empty((n_frames, 3))
-    r = np.empty((3, 3))
     for f in range(n_frames):
         pf = parent[f]
         for a in range(3):
@@ -137,7 +134,6 @@ def fk_segments(q, parent, origin, axis, channel, link_frame, link_a, link_b):
                 else:
                     rot[f, a, b] = (rot[pf, a, 0] * r[0, b] + rot[pf, a, 1] * r[1, b]
                                     + rot[pf, a, 2] * r[2, b])
-    out = np.empty((link_frame.shape[0], 2, 3))
     for i in range(link_frame.shape[0]):
         f = link_frame[i]
         for a in range(3):
@@ -146,6 +142,16 @@ def fk_segments(q, parent, origin, axis, channel, link_frame, link_a, link_b):
             out[i, 1, a] = pos[f, a] + (rot[f, a, 0] * link_b[i, 0] + rot[f, a, 1] * link_b[i, 1]
                                         + rot[f, a, 2] * link_b[i, 2])
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def fk_segments(q, parent, origin, axis, channel, link_frame, link_a, link_b):
+    """Capsule end points (L, 2, 3) of one 42-channel pose: the numba twin of
+    kinematics.capsule_segments (explicit 3x3 loops: no BLAS calls, no temporaries)."""
+    n_frames = parent.shape[0]
+    out = np.empty((link_frame.shape[0], 2, 3))
+    return fk_segments_into(q, parent, origin, axis, channel, link_frame, link_a, link_b,
+                            np.empty((n_frames, 3, 3)), np.empty((n_frames, 3)), np.empty((3, 3)), out)
 
 
 @numba.njit(cache=True, nogil=True)
