@@ -10,9 +10,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from rmdb_runtime.errors import DriverError
+from rmdb_runtime.yamlio import read_yaml
 
 
 @dataclass
@@ -56,12 +56,7 @@ class ChannelMap:
 
 def load_channel_map(path: str | Path, robot) -> ChannelMap:
     path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise DriverError(f"{path}: cannot read channel map: {exc}") from None
-    except yaml.YAMLError as exc:
-        raise DriverError(f"{path}: not valid YAML: {exc}") from None
+    doc = read_yaml(path, "channel map", DriverError)
     if not isinstance(doc, dict) or not isinstance(doc.get("channels"), list):
         raise DriverError(f"{path}: expected a mapping with a 'channels' list")
     bits = doc.get("raw_bits", 8)

@@ -302,16 +302,20 @@ class Executor:
         self._start(lay, handle, traj)
         return handle
 
-    def stop(self, reason: str = "stop command") -> None:
-        """Immediate safe hold at the current commanded pose; always accepted."""
+    def _clear_layers(self, outcome: str) -> None:
+        """Every layer lets go at once (no hand-back); all its handles end with `outcome`."""
         for lay in self.layers.values():
             if lay.track is not None:
-                lay.track.handle._finish("stopped")
+                lay.track.handle._finish(outcome)
             for handle, _ in lay.queue:
-                handle._finish("stopped")
+                handle._finish(outcome)
             if lay.pending is not None:
-                lay.pending.handle._finish("stopped")
+                lay.pending.handle._finish(outcome)
             lay.track, lay.releases, lay.queue, lay.pending = None, [], [], None
+
+    def stop(self, reason: str = "stop command") -> None:
+        """Immediate safe hold at the current commanded pose; always accepted."""
+        self._clear_layers("stopped")
         if self._base_done is not None and not self._base_done.done():
             self._base_done.set_result("stopped")
         self._base_path = None
@@ -326,14 +330,7 @@ class Executor:
 
     async def ease_to_neutral(self, min_duration_s: float | None = None) -> str:
         """Let go of every layer and ease the whole robot to its neutral pose (min-jerk)."""
-        for lay in self.layers.values():
-            if lay.track is not None:
-                lay.track.handle._finish("cancelled")
-            for handle, _ in lay.queue:
-                handle._finish("cancelled")
-            if lay.pending is not None:
-                lay.pending.handle._finish("cancelled")
-            lay.track, lay.releases, lay.queue, lay.pending = None, [], [], None
+        self._clear_layers("cancelled")
         self.holding, self.hold_reason = False, None
         dur = min_jerk_duration(self.position, self.neutral, self.robot.velocity_limit,
                                 self.config.shutdown_ease_s if min_duration_s is None else min_duration_s)

@@ -16,9 +16,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from ..errors import GestureError
+from ..yamlio import read_yaml
 from .blend import MIN_JERK_PEAK_SPEED, min_jerk
 from .trajectory import Trajectory
 
@@ -224,10 +224,7 @@ def _evaluate(value, params, gesture, k, channel) -> float:
 
 def load_keyframe_gesture(path: str | Path, robot) -> KeyframeGesture:
     path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except (OSError, yaml.YAMLError) as exc:
-        raise GestureError(f"{path}: cannot load gesture: {exc}") from None
+    doc = read_yaml(path, "gesture", GestureError)
     if not isinstance(doc, dict):
         raise GestureError(f"{path}: expected a mapping")
     if not isinstance(doc.get("name"), str):

@@ -10,9 +10,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from ..errors import DescriptionError
+from ..yamlio import read_yaml
 
 BODY_PARTS = ("face", "neck", "torso", "arm_l", "arm_r", "hand_l", "hand_r")
 
@@ -131,12 +131,7 @@ def _vec3(path: Path, where: str, value) -> np.ndarray:
 def load_description(path: str | Path) -> RobotDescription:
     """Load and validate a robot description; errors name the file and the offending key."""
     path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise DescriptionError(f"{path}: cannot read robot description: {exc}") from None
-    except yaml.YAMLError as exc:
-        raise DescriptionError(f"{path}: not valid YAML: {exc}") from None
+    doc = read_yaml(path, "robot description", DescriptionError)
     if not isinstance(doc, dict):
         raise DescriptionError(f"{path}: expected a mapping at the top level")
 

@@ -7,20 +7,15 @@ import math
 from pathlib import Path
 
 import numpy as np
-import yaml
 
 from ..errors import DescriptionError
+from ..yamlio import read_yaml
 from .collision import SelfCollisionChecker
 
 
 def load_pose_file(path: str | Path, robot) -> np.ndarray:
     path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise DescriptionError(f"{path}: cannot read pose file: {exc.strerror or exc}") from None
-    except yaml.YAMLError as exc:
-        raise DescriptionError(f"{path}: not valid YAML: {exc}") from None
+    doc = read_yaml(path, "pose file", DescriptionError)
     if isinstance(doc, dict) and isinstance(doc.get("pose"), dict) and len(doc) == 1:
         doc = doc["pose"]
     if not isinstance(doc, dict):
