@@ -160,6 +160,9 @@ def _mirror_name(channel: str) -> str:
     return channel
 
 
+POINTING_ELBOW_RAD = 0.1  # a pointing arm is nearly, not fully, straight
+
+
 def _arm_direction_offsets(target, side: float, robot) -> dict[str, float]:
     """Shoulder pitch/roll (offsets from neutral) that aim a straight arm at `target`.
 
@@ -182,7 +185,7 @@ def _arm_direction_offsets(target, side: float, robot) -> dict[str, float]:
     pitch = min(max(pitch, lim["shoulder_pitch"][0]), lim["shoulder_pitch"][1])
     roll = min(max(roll, lim["shoulder_roll"][0]), lim["shoulder_roll"][1])
     return {"d_pitch": pitch - lim["shoulder_pitch"][2], "d_roll": roll - lim["shoulder_roll"][2],
-            "d_elbow": 0.1 - lim["elbow"][2]}
+            "d_elbow": POINTING_ELBOW_RAD - lim["elbow"][2]}
 
 
 def _derive_point_at(p: dict, robot) -> dict:
@@ -201,7 +204,8 @@ def _derive_breadth(p: dict, robot) -> dict:
 
     q = robot.neutral
     shoulder_x = float(marker(robot, q, "shoulder_l")[0][0])
-    reach = 0.29 + 0.25 + 0.13  # upper arm + forearm + to the palm centre (robot.yaml lengths)
+    straight = robot.pose({"elbow_l": 0.0, "finger_curl_l": 0.0, "wrist_flex_l": 0.0})
+    reach = float(np.linalg.norm(marker(robot, straight, "hand_l")[0] - marker(robot, straight, "shoulder_l")[0]))
     s = np.clip((p.get("l", 0.4) / 2.0 - shoulder_x) / reach, -1.0, 1.0)
     roll = float(np.arcsin(s))
     ch = robot.channels[robot.index("shoulder_roll_l")]
