@@ -15,8 +15,23 @@ from concurrent.futures import Future, ProcessPoolExecutor
 _worker = None
 
 
-def _init(description_path: str, rate_hz: float, transition_config) -> None:
+def _watch_parent(parent_pid: int) -> None:
+    """Exit when the daemon is gone, however it died (a SIGKILL leaves no one to tell us)."""
+    import os
+    import time
+
+    while True:
+        time.sleep(0.5)
+        if os.getppid() != parent_pid:
+            os._exit(0)
+
+
+def _init(description_path: str, rate_hz: float, transition_config, parent_pid: int) -> None:
     global _worker
+    import threading
+
+    threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True,
+                     name="rmdb-parent-watch").start()
     from .motion.transition import TransitionPlanner
     from .robot import load_description
     from .robot.collision import SelfCollisionChecker
@@ -40,8 +55,11 @@ class ProcessPlanner:
 
     def __init__(self, description_path, rate_hz: float, transition_config):
         ctx = multiprocessing.get_context("spawn")  # no fork of a threaded, running loop
+        import os
+
         self.pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_init,
-                                        initargs=(str(description_path), rate_hz, transition_config))
+                                        initargs=(str(description_path), rate_hz, transition_config,
+                                                  os.getpid()))
 
     def warm_up(self, timeout_s: float = 120.0) -> None:
         """Start the worker and wait until its planner is built."""
@@ -51,4 +69,11 @@ class ProcessPlanner:
         return self.pool.submit(_plan, args, kwargs)
 
     def close(self) -> None:
+        """Stop the worker: politely, then for sure (a plan in progress is abandoned)."""
+        processes = list(getattr(self.pool, "_processes", {}).values())
         self.pool.shutdown(wait=False, cancel_futures=True)
+        for p in processes:
+            p.join(timeout=1.0)
+            if p.is_alive():
+                p.terminate()
+                p.join(timeout=1.0)

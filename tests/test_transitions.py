@@ -195,3 +195,36 @@ def test_planning_in_a_worker_process_starts_within_the_lookahead(robot, planner
     assert all(h.transition in ("blend", "direct", "rrt") for h in handles)
     assert stats.plans_late == 0 and max(stats.request_to_start_ticks) == 2
     assert np.all(np.abs(np.diff(cmd, axis=0)) * 30 <= robot.velocity_limit + 1e-9)
+
+
+def test_the_planner_process_does_not_outlive_its_daemon(tmp_path):
+    """A daemon killed with SIGKILL leaves no planner worker behind."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    script = tmp_path / "owner.py"
+    script.write_text(
+        "import time\n"
+        "from rmdb_runtime.motion.transition import TransitionConfig\n"
+        "from rmdb_runtime.planner import ProcessPlanner\n"
+        "from rmdb_runtime.robot import DEFAULT_DESCRIPTION\n"
+        "if __name__ == '__main__':\n"
+        "    p = ProcessPlanner(DEFAULT_DESCRIPTION, 30.0, TransitionConfig())\n"
+        "    p.warm_up()\n"
+        "    print(list(p.pool._processes)[0], flush=True)\n"
+        "    time.sleep(60)\n")
+    owner = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True,
+                             cwd=REPO)
+    worker = int(owner.stdout.readline())
+    os.kill(owner.pid, signal.SIGKILL)
+    owner.wait()
+    for _ in range(50):
+        try:
+            os.kill(worker, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        raise AssertionError(f"planner worker {worker} survived its owner")

@@ -31,7 +31,7 @@ from ..executor import Executor
 from ..gesture_library import GestureLibrary
 from ..robot import load_description
 
-SEGMENT_S = 1.0
+SEGMENT_S = 0.5  # one interrupt per executor segment: every 0.5 s
 PRESYNTH = False
 SWITCH_INTERVAL_S = 0.0002  # True: synthesise on the loop (to separate GIL effects)
 

@@ -161,6 +161,26 @@ def _mirror_name(channel: str) -> str:
 
 
 POINTING_ELBOW_RAD = 0.1  # a pointing arm is nearly, not fully, straight
+_ARM_GEOMETRY: dict = {}  # per robot description: shoulder positions and arm reach (FK once)
+
+
+def _arm_geometry(robot) -> dict:
+    """Shoulder positions at neutral and the straight-arm reach, computed once per robot:
+    synthesis runs beside the ticks and must stay cheap."""
+    key = (id(robot), str(robot.path))
+    geo = _ARM_GEOMETRY.get(key)
+    if geo is None:
+        from ..robot.kinematics import marker
+
+        straight = robot.pose({"elbow_l": 0.0, "finger_curl_l": 0.0, "wrist_flex_l": 0.0})
+        geo = {
+            "shoulder_l": marker(robot, robot.neutral, "shoulder_l")[0],
+            "shoulder_r": marker(robot, robot.neutral, "shoulder_r")[0],
+            "reach_m": float(np.linalg.norm(marker(robot, straight, "hand_l")[0]
+                                            - marker(robot, straight, "shoulder_l")[0])),
+        }
+        _ARM_GEOMETRY[key] = geo
+    return geo
 
 
 def _arm_direction_offsets(target, side: float, robot) -> dict[str, float]:
@@ -170,10 +190,8 @@ def _arm_direction_offsets(target, side: float, robot) -> dict[str, float]:
     (0, -1, 0) = (sin r, -cos r cos p, cos r sin p), so r = asin(d_x) and p = atan2(d_z, -d_y)
     (the right arm mirrors x). Results are clamped into the joint limits.
     """
-    from ..robot.kinematics import marker
-
     s = "l" if side >= 0 else "r"
-    shoulder = marker(robot, robot.neutral, f"shoulder_{s}")[0]
+    shoulder = _arm_geometry(robot)[f"shoulder_{s}"]
     d = np.asarray(target, dtype=float) - shoulder
     d = d / max(np.linalg.norm(d), 1e-9)
     dx = d[0] if side >= 0 else -d[0]
@@ -200,12 +218,9 @@ def _derive_point_at(p: dict, robot) -> dict:
 def _derive_breadth(p: dict, robot) -> dict:
     """SHAKE_BOTH (Table 3.2: l): shoulder roll offset that puts the hands l metres apart with
     the arms held forward (hand x = shoulder x + reach * sin(roll))."""
-    from ..robot.kinematics import marker
-
-    q = robot.neutral
-    shoulder_x = float(marker(robot, q, "shoulder_l")[0][0])
-    straight = robot.pose({"elbow_l": 0.0, "finger_curl_l": 0.0, "wrist_flex_l": 0.0})
-    reach = float(np.linalg.norm(marker(robot, straight, "hand_l")[0] - marker(robot, straight, "shoulder_l")[0]))
+    geo = _arm_geometry(robot)
+    shoulder_x = float(geo["shoulder_l"][0])
+    reach = geo["reach_m"]
     s = np.clip((p.get("l", 0.4) / 2.0 - shoulder_x) / reach, -1.0, 1.0)
     roll = float(np.arcsin(s))
     ch = robot.channels[robot.index("shoulder_roll_l")]
