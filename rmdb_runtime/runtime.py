@@ -14,6 +14,7 @@ import asyncio
 import logging
 import os
 import signal
+import sys
 import time
 
 from drivers import make_driver
@@ -36,6 +37,9 @@ from .selector import Event, InteractionLog, Selector
 log = logging.getLogger("rmdb.runtime")
 
 SNAPSHOT_INTERVAL_S = 5.0
+# worker threads (gesture synthesis, the planner pool's plumbing) hand the GIL back to the
+# ticking loop within this long, instead of CPython's default 5 ms
+GIL_SWITCH_INTERVAL_S = 0.0002
 
 
 def _rss_mb() -> float:
@@ -98,6 +102,7 @@ class Runtime:
         self._signals = 0
 
     async def run(self) -> int:
+        sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGTERM, signal.SIGINT):
             loop.add_signal_handler(sig, self._on_signal, sig)

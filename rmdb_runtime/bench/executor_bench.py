@@ -33,7 +33,6 @@ from ..robot import load_description
 
 SEGMENT_S = 0.5  # one interrupt per executor segment: every 0.5 s
 PRESYNTH = False
-SWITCH_INTERVAL_S = 0.0002  # True: synthesise on the loop (to separate GIL effects)
 
 
 def _summary(late_s: list[float], missed: int, compute_s: list[float] | None = None) -> dict:
@@ -84,7 +83,9 @@ async def _measure(seconds: float, config_path) -> dict:
     cfg = load_config(config_path)
     import sys
 
-    sys.setswitchinterval(SWITCH_INTERVAL_S)  # as the daemon does (runtime.py)
+    from ..runtime import GIL_SWITCH_INTERVAL_S
+
+    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)  # as the daemon does
     robot = load_description(cfg.robot_description)
     clock = MonotonicClock()
     driver = make_driver("mock", robot, cfg.driver_options["mock"], clock=clock)
