@@ -1,7 +1,7 @@
 """`rmdb bench executor`: the executor with the mock driver in real time, against a bare
 reference loop that only sleeps to the same absolute deadlines, in one run.
 
-The two alternate in 1 s segments so machine noise (these 2-core machines stall 15-30 ms now
+The two alternate in 0.5 s segments so machine noise (these 2-core machines stall 15-30 ms now
 and then) falls on both alike; the ratio of their p99 lateness is the figure of merit. During
 executor segments a gesture is interrupted every `interrupt_every_s`, synthesised off the loop
 as the daemon does. Finally a real daemon (`rmdb run`, mock driver) is started to read its
