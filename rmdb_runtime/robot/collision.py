@@ -77,9 +77,30 @@ def pair_clearances(segments, radii, pairs):
 
 @numba.njit(cache=True, nogil=True)
 def first_collision(segments, radii, pairs):
-    """Index of the first overlapping pair of one pose's capsules, or -1."""
+    """Index of the first overlapping pair of one pose's capsules, or -1.
+
+    Broad phase first: each capsule lies in the sphere around its segment's midpoint of radius
+    half-length + radius; pairs whose spheres are apart cannot touch, and most pairs are.
+    """
+    n = segments.shape[0]
+    mid = np.empty((n, 3))
+    bound = np.empty(n)
+    for i in range(n):
+        hx = 0.5 * (segments[i, 1, 0] - segments[i, 0, 0])
+        hy = 0.5 * (segments[i, 1, 1] - segments[i, 0, 1])
+        hz = 0.5 * (segments[i, 1, 2] - segments[i, 0, 2])
+        mid[i, 0] = segments[i, 0, 0] + hx
+        mid[i, 1] = segments[i, 0, 1] + hy
+        mid[i, 2] = segments[i, 0, 2] + hz
+        bound[i] = math.sqrt(hx * hx + hy * hy + hz * hz) + radii[i]
     for k in range(pairs.shape[0]):
         i, j = pairs[k, 0], pairs[k, 1]
+        dx = mid[i, 0] - mid[j, 0]
+        dy = mid[i, 1] - mid[j, 1]
+        dz = mid[i, 2] - mid[j, 2]
+        reach = bound[i] + bound[j]
+        if dx * dx + dy * dy + dz * dz >= reach * reach:
+            continue
         if _seg_dist(segments, i, j) < radii[i] + radii[j]:
             return k
     return -1
