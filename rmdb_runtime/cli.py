@@ -261,7 +261,37 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_db(args) -> int:
+    from .motion.classify import commands as c
+
+    if args.db_cmd == "evaluate":
+        result = c.cmd_evaluate(args.data, args.persons, args.method, args.queries_per_gesture,
+                                args.seed, refine=not args.no_refine)
+        for m, v in result["methods"].items():
+            print(f"{m:11s} mAP {v['mean_average_precision']:.3f}  recall@0FP {v['mean_recall_at_0fp']:.3f} "
+                  f"(min {v['min_recall_at_0fp']:.3f})  build {v['build_s']:.1f} s "
+                  f"({v['build_frames_per_s']:.0f} frames/s)  query p50 {v['query_ms']['p50']:.1f} ms",
+                  file=sys.stderr)
+    elif args.db_cmd == "query":
+        result = c.cmd_query(args.data, args.query, args.top, args.method, refine=not args.no_refine)
+    else:
+        result = c.cmd_codebook(args.data, args.out, args.method)
+    for item in result.get("skipped", []):
+        print(f"skipped {item['file']}: {item['reason']}", file=sys.stderr)
+    _emit_json(result, args.json or "-")
+    return 0
+
+
 def cmd_plot(args) -> int:
+    if args.plot_cmd in ("scalogram", "histogram"):
+        from .motion.classify import commands as c
+
+        if args.plot_cmd == "scalogram":
+            info = c.plot_scalogram(args.capture, args.out)
+        else:
+            info = c.plot_histogram(args.capture, args.codebook, args.data, args.out)
+        print(f"wrote {info['out']}")
+        return 0
     from .plots import plot_transition
 
     info = plot_transition(args.out, args.from_, args.to, args.at, config_path=args.config)
@@ -332,7 +362,39 @@ def build_parser() -> argparse.ArgumentParser:
     pt.add_argument("--to", default="SPREAD_BOTH")
     pt.add_argument("--at", type=float, default=1.0, help="interrupt after this many seconds")
     pt.add_argument("--out", required=True)
+    ps = plsub.add_parser("scalogram", help="movement features m of a capture (Fig. 3.3)")
+    ps.add_argument("capture", help="FORMAT:FILE[@start_s-end_s] or a .bvh/.csv/.c3d path")
+    ps.add_argument("--out", default="scalogram.png")
+    ph = plsub.add_parser("histogram", help="Bag-of-motion-features histogram of a span (Fig. 4.3)")
+    ph.add_argument("capture", help="FORMAT:FILE[@start_s-end_s]")
+    ph.add_argument("--codebook", help="fitted codebooks (.npz from `rmdb db codebook`)")
+    ph.add_argument("--data", help="fit the codebooks on FORMAT:DIR instead (default: the capture)")
+    ph.add_argument("--out", default="histogram.png")
     pl.set_defaults(func=cmd_plot)
+
+    db = sub.add_parser("db", help="motion database: classification, retrieval, evaluation")
+    dbsub = db.add_subparsers(dest="db_cmd", required=True)
+    de = dbsub.add_parser("evaluate", help="leave-one-person-out retrieval on MSRC-12 (Table 4.1)")
+    de.add_argument("--data", required=True, help="msrc12:DIR")
+    de.add_argument("--persons", help="e.g. p01,p03-p05 (default: all)")
+    de.add_argument("--method", help="bomf, matchweb-p, matchweb-f, bof-p, comma-separated (default: all)")
+    de.add_argument("--queries-per-gesture", type=int, default=10)
+    de.add_argument("--seed", type=int, default=0)
+    de.add_argument("--no-refine", action="store_true", help="skip bomf's DP refinement")
+    de.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    dq = dbsub.add_parser("query", help="ranked similar spans for one query span")
+    dq.add_argument("--data", required=True, help="FORMAT:DIR or FORMAT:FILE (bvh, c3d, kinect, msrc12)")
+    dq.add_argument("--query", required=True, help="FORMAT:FILE[@start_s-end_s]")
+    dq.add_argument("--top", type=int, default=10)
+    dq.add_argument("--method", default="bomf", choices=["bomf", "matchweb-p", "matchweb-f", "bof-p"])
+    dq.add_argument("--no-refine", action="store_true")
+    dq.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    dc = dbsub.add_parser("codebook", help="fit and save the k-means codebooks (npz)")
+    dc.add_argument("--data", required=True, help="FORMAT:DIR")
+    dc.add_argument("--method", default="bomf", choices=["bomf", "bof-p"])
+    dc.add_argument("--out", required=True)
+    dc.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    db.set_defaults(func=cmd_db)
 
     b = sub.add_parser("bench", help="benchmarks (print JSON)")
     bsub = b.add_subparsers(dest="bench_cmd", required=True)

@@ -19,3 +19,13 @@ class DriverError(RmdbError):
 
 class GestureError(RmdbError):
     """A gesture is unknown or was given bad parameters."""
+
+
+class MocapError(RmdbError):
+    """A motion-capture file is malformed; the message names the file and, where known, the line."""
+
+    def __init__(self, path, message: str, line: int | None = None):
+        where = f"{path}:{line}" if line is not None else f"{path}"
+        super().__init__(f"{where}: {message}")
+        self.path = str(path)
+        self.line = line

@@ -177,3 +177,12 @@ def redis_url(tmp_path_factory):
     server = RedisServer(tmp_path_factory.mktemp("redis")).start()
     yield server.url
     server.stop()
+
+
+@pytest.fixture(scope="session")
+def shared_data():
+    """../shared/data (or $RMDB_SHARED_DATA): the real captures, speech and photos."""
+    root = Path(os.environ.get("RMDB_SHARED_DATA", REPO.parent / "shared" / "data"))
+    if not root.is_dir():
+        pytest.skip(f"shared data not found at {root} (set RMDB_SHARED_DATA)")
+    return root

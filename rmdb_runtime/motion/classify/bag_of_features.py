@@ -1,0 +1,146 @@
+"""Bag-of-motion-features (thesis 3.3.3, 4.1.1): per-factor k-means codebooks, temporal-pyramid
+histograms over sliding windows, and the weighted histogram intersection of eq. 3.8-3.9.
+
+The estimator follows scikit-learn's shape: parameters in __init__, `fit` learns the codebooks
+(attributes ending in `_`), `transform` turns per-frame features into codewords; `save`/`load`
+use plain npz arrays (no pickle).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numba
+import numpy as np
+
+from ...atomic import atomic_open
+from .kmeans import assign, kmeans
+
+
+@dataclass(frozen=True)
+class Factor:
+    name: str
+    start: int      # column range of the factor in the feature vector
+    stop: int
+    k: int          # codebook size
+
+
+class BagOfFeatures:
+    """Codebooks per factor (K_m = 4 for each m subset, K_a = 6 for each a subset: K = 30 for
+    the Bag-of-motion-features; one factor with K = 60 for method (d) on positions p)."""
+
+    def __init__(self, factors: list[Factor], levels: int = 2, seed: int = 0):
+        self.factors = list(factors)
+        self.levels = int(levels)
+        self.seed = int(seed)
+
+    @property
+    def n_bins(self) -> int:
+        return sum(f.k for f in self.factors)
+
+    @property
+    def offsets(self) -> np.ndarray:
+        return np.cumsum([0] + [f.k for f in self.factors])[:-1]
+
+    def fit(self, features: list[np.ndarray]) -> "BagOfFeatures":
+        x = np.concatenate(features)
+        self.codebooks_ = [kmeans(x[:, f.start:f.stop], f.k, seed=self.seed + n)
+                           for n, f in enumerate(self.factors)]
+        return self
+
+    def transform(self, features: np.ndarray) -> np.ndarray:
+        """(T, D) features -> (T, n_factors) global bin indices; -1 where a frame is invalid."""
+        out = np.empty((len(features), len(self.factors)), dtype=np.int32)
+        for n, (f, cb, off) in enumerate(zip(self.factors, self.codebooks_, self.offsets)):
+            lab = assign(features[:, f.start:f.stop], cb)
+            out[:, n] = np.where(lab >= 0, lab + off, -1)
+        return out
+
+    def save(self, path: str | Path) -> None:
+        arrays = {f"codebook_{n}": cb for n, cb in enumerate(self.codebooks_)}
+        arrays["factor_names"] = np.array([f.name for f in self.factors])
+        arrays["factor_ranges"] = np.array([[f.start, f.stop, f.k] for f in self.factors], dtype=np.int64)
+        arrays["levels"] = np.array(self.levels)
+        arrays["seed"] = np.array(self.seed)
+        with atomic_open(path, "wb") as fh:
+            np.savez(fh, **arrays)
+
+    @classmethod
+    def load(cls, path: str | Path) -> "BagOfFeatures":
+        with np.load(path, allow_pickle=False) as z:
+            factors = [Factor(str(n), int(a), int(b), int(k))
+                       for n, (a, b, k) in zip(z["factor_names"], z["factor_ranges"])]
+            obj = cls(factors, levels=int(z["levels"]), seed=int(z["seed"]))
+            obj.codebooks_ = [z[f"codebook_{n}"] for n in range(len(factors))]
+        return obj
+
+
+def pyramid_weights(levels: int) -> np.ndarray:
+    """Eq. 3.9: 1/2^L for level 0, 1/2^(L-l+1) for level l >= 1."""
+    return np.array([1.0 / 2 ** levels] + [1.0 / 2 ** (levels - l + 1) for l in range(1, levels + 1)])
+
+
+def cumulative_counts(codes: np.ndarray, n_bins: int) -> np.ndarray:
+    """(T+1, n_bins) running counts, so any window's histogram is one subtraction."""
+    onehot = np.zeros((len(codes), n_bins), dtype=np.int32)
+    rows = np.repeat(np.arange(len(codes)), codes.shape[1])
+    flat = codes.ravel()
+    ok = flat >= 0
+    np.add.at(onehot, (rows[ok], flat[ok]), 1)
+    out = np.zeros((len(codes) + 1, n_bins), dtype=np.int32)
+    np.cumsum(onehot, axis=0, out=out[1:])
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _pyramid_rows(cum, starts, stops, levels, n_bins):
+    n_cells = 2 ** (levels + 1) - 1
+    out = np.zeros((len(starts), n_cells * n_bins), dtype=np.float32)
+    for w in range(len(starts)):
+        a, b = starts[w], stops[w]
+        width = b - a
+        col = 0
+        for lev in range(levels + 1):
+            cells = 2 ** lev
+            for c in range(cells):
+                ca = a + (width * c) // cells
+                cb = a + (width * (c + 1)) // cells
+                for i in range(n_bins):
+                    out[w, col + i] = (cum[cb, i] - cum[ca, i]) / width   # H / w of eq. 3.8
+                col += n_bins
+    return out
+
+
+def pyramid_histograms(cum: np.ndarray, starts: np.ndarray, stops: np.ndarray, levels: int) -> np.ndarray:
+    """Normalised temporal-pyramid histograms H^l / w (Fig. 3.4) of windows [start, stop)."""
+    return _pyramid_rows(cum, np.asarray(starts, np.int64), np.asarray(stops, np.int64), levels, cum.shape[1])
+
+
+@numba.njit(cache=True, nogil=True, parallel=True)
+def _intersections(query, rows, level_cols, weights):
+    n = rows.shape[0]
+    out = np.empty(n, dtype=np.float64)
+    n_lev = len(weights)
+    denom = np.zeros(n_lev)
+    for lev in range(n_lev):
+        for i in range(level_cols[lev], level_cols[lev + 1]):
+            denom[lev] += query[i]
+    for w in numba.prange(n):
+        total = 0.0
+        for lev in range(n_lev):
+            s = 0.0
+            for i in range(level_cols[lev], level_cols[lev + 1]):
+                q = query[i]
+                r = rows[w, i]
+                s += q if q < r else r
+            if denom[lev] > 0:
+                total += weights[lev] * s / denom[lev]
+        out[w] = total
+    return out
+
+
+def intersection_scores(query: np.ndarray, rows: np.ndarray, levels: int, n_bins: int) -> np.ndarray:
+    """I(A, B) of eq. 3.9 between one query pyramid (A) and many window pyramids (B)."""
+    level_cols = np.array([0] + [n_bins * (2 ** (l + 1) - 1) for l in range(levels + 1)], dtype=np.int64)
+    return _intersections(query.astype(np.float32), rows, level_cols, pyramid_weights(levels))

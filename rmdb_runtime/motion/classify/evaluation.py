@@ -1,0 +1,185 @@
+"""The thesis' comparison (Table 4.1, Fig. 4.6-4.7) on MSRC-12, leave-one-person-out.
+
+A query is the span around one tagged action point, from the midpoint to the previous tag to
+the midpoint to the next (at most 2 s each side). It is searched for in the recordings of all
+other selected persons. A retrieved span is correct when it contains an action point of the
+query's gesture not already claimed by a higher-ranked span; anything else is a false
+positive. Per query: recall at zero false positives (the correct spans ranked above the first
+false one over the true instances: the "proportion" of Fig. 4.7) and average precision.
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ...errors import MocapError
+from ..mocap.kinect_csv import read_tagstream
+from ..mocap.load import LoadOptions, load_capture
+from ..mocap.marker_sequence import MarkerSequence
+from .retrieval import METHODS, MotionIndex, RetrievalConfig
+
+QUERY_SIDE_MAX_S = 2.0
+_PERSON = re.compile(r"_(p\d+)$", re.IGNORECASE)
+
+
+@dataclass
+class TaggedRecording:
+    seq: MarkerSequence
+    person: str
+    gesture: str                 # "G1".."G12"
+    tags: np.ndarray             # action points, frames at the database rate
+
+
+def gesture_id(label: str) -> str:
+    return label.split()[0].upper()
+
+
+def load_msrc12(directory: str | Path, persons: list[str] | None = None,
+                opts: LoadOptions = LoadOptions(), progress=None) -> tuple[list[TaggedRecording], list]:
+    directory = Path(directory)
+    if not directory.is_dir():
+        raise MocapError(directory, "no such directory")
+    tagfiles = {p.stem.lower(): p for p in directory.glob("*") if p.suffix.lower() == ".tagstream"}
+    csvs = sorted(directory.glob("*.csv"))
+    wanted = {p.lower() for p in persons} if persons else None
+    out, skipped = [], []
+    for k, csv in enumerate(csvs):
+        m = _PERSON.search(csv.stem)
+        person = m.group(1).lower() if m else "unknown"
+        if wanted is not None and person not in wanted:
+            continue
+        try:
+            tag_path = tagfiles.get(csv.stem.lower())
+            if tag_path is None:
+                raise MocapError(csv, "no tagstream beside it")
+            tags = read_tagstream(tag_path)
+            if not tags:
+                raise MocapError(tag_path, "no tags")
+            seq = load_capture(csv, "kinect", opts)
+            t0 = _first_timestamp_s(csv)
+            gestures = {gesture_id(lbl) for _, lbl in tags}
+            if len(gestures) != 1:
+                raise MocapError(tag_path, f"one gesture per recording expected, found {sorted(gestures)}")
+            frames = np.array([int(round((t - t0) * seq.rate_hz)) for t, _ in tags])
+            frames = frames[(frames >= 0) & (frames < seq.n_frames)]
+            out.append(TaggedRecording(seq, person, gestures.pop(), frames))
+        except MocapError as exc:
+            skipped.append((str(csv), str(exc)))
+        if progress is not None:
+            progress(k + 1, len(csvs))
+    return out, skipped
+
+
+def _first_timestamp_s(csv: Path) -> float:
+    with open(csv) as fh:
+        for line in fh:
+            if line.strip():
+                return float(line.replace(",", " ").split()[0]) * 1e-6
+    raise MocapError(csv, "empty file")
+
+
+def query_span(tags: np.ndarray, k: int, rate_hz: float, n_frames: int) -> tuple[int, int]:
+    side = int(round(QUERY_SIDE_MAX_S * rate_hz))
+    c = int(tags[k])
+    a = c - side if k == 0 else max(c - side, (int(tags[k - 1]) + c) // 2)
+    b = c + side if k == len(tags) - 1 else min(c + side, (c + int(tags[k + 1])) // 2)
+    return max(0, a), min(n_frames, b)
+
+
+def choose_queries(recs: list[TaggedRecording], per_gesture: int, seed: int) -> list[tuple[int, int]]:
+    """(recording, tag index) pairs: per gesture, round-robin over persons, seeded."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for g in sorted({r.gesture for r in recs}, key=lambda s: int(s[1:])):
+        by_person: dict[str, list[tuple[int, int]]] = {}
+        for i, r in enumerate(recs):
+            if r.gesture == g:
+                by_person.setdefault(r.person, []).extend((i, k) for k in range(len(r.tags)))
+        pools = [by_person[p] for p in sorted(by_person)]
+        for pool in pools:
+            rng.shuffle(pool)
+        picked, n = [], 0
+        while len(picked) < per_gesture and any(pools):
+            pool = pools[n % len(pools)]
+            if pool:
+                picked.append(pool.pop())
+            n += 1
+        out.extend(picked)
+    return out
+
+
+def score_ranking(spans, recs: list[TaggedRecording], gesture: str, allowed: np.ndarray) -> dict:
+    truth = {i: list(r.tags) for i, r in enumerate(recs) if allowed[i] and r.gesture == gesture}
+    n_true = sum(len(v) for v in truth.values())
+    claimed = {i: np.zeros(len(v), bool) for i, v in truth.items()}
+    hits, precisions, first_fp = 0, [], None
+    for rank, s in enumerate(spans, start=1):
+        correct = False
+        if s.recording in truth:
+            tags = np.asarray(truth[s.recording])
+            inside = np.flatnonzero((tags >= s.start) & (tags < s.stop) & ~claimed[s.recording])
+            if len(inside):
+                centre = 0.5 * (s.start + s.stop)
+                j = inside[np.argmin(np.abs(tags[inside] - centre))]
+                claimed[s.recording][j] = True
+                correct = True
+        if correct:
+            hits += 1
+            precisions.append(hits / rank)
+        elif first_fp is None:
+            first_fp = hits
+        if hits == n_true:
+            break
+    recall0 = (hits if first_fp is None else first_fp) / n_true if n_true else 0.0
+    ap = sum(precisions) / n_true if n_true else 0.0
+    return {"n_true": n_true, "recall_at_0fp": recall0, "average_precision": ap, "found": hits}
+
+
+def evaluate(recs: list[TaggedRecording], methods=METHODS, per_gesture: int = 10, seed: int = 0,
+             cfg: RetrievalConfig = RetrievalConfig(), progress_factory=None) -> dict:
+    queries = choose_queries(recs, per_gesture, seed)
+    persons = np.array([r.person for r in recs])
+    frames = sum(r.seq.n_frames for r in recs)
+    result = {"recordings": len(recs), "frames": int(frames), "persons": sorted(set(persons)),
+              "queries": len(queries), "queries_per_gesture": per_gesture, "methods": {}}
+    for method in methods:
+        idx = MotionIndex(method, cfg)
+        t0 = time.perf_counter()
+        idx.build([r.seq for r in recs], progress_factory(f"build {method}") if progress_factory else None)
+        build_s = time.perf_counter() - t0
+        feats = {}
+        per_g: dict[str, list[dict]] = {}
+        q_ms = []
+        prog = progress_factory(f"query {method}") if progress_factory else None
+        for n, (ri, k) in enumerate(queries):
+            r = recs[ri]
+            a, b = query_span(r.tags, k, r.seq.rate_hz, r.seq.n_frames)
+            if ri not in feats:
+                feats[ri] = idx.features(r.seq)[0]
+            allowed = persons != r.person
+            t1 = time.perf_counter()
+            spans = idx.query(feats[ri][a:b], allowed)
+            q_ms.append(1e3 * (time.perf_counter() - t1))
+            per_g.setdefault(r.gesture, []).append(score_ranking(spans, recs, r.gesture, allowed))
+            if prog:
+                prog(n + 1, len(queries))
+        gestures = {}
+        for g, rows in sorted(per_g.items(), key=lambda kv: int(kv[0][1:])):
+            gestures[g] = {"queries": len(rows),
+                           "recall_at_0fp": float(np.mean([x["recall_at_0fp"] for x in rows])),
+                           "average_precision": float(np.mean([x["average_precision"] for x in rows]))}
+        result["methods"][method] = {
+            "gestures": gestures,
+            "mean_recall_at_0fp": float(np.mean([g["recall_at_0fp"] for g in gestures.values()])),
+            "mean_average_precision": float(np.mean([g["average_precision"] for g in gestures.values()])),
+            "min_recall_at_0fp": float(min(g["recall_at_0fp"] for g in gestures.values())),
+            "build_s": build_s,
+            "build_frames_per_s": frames / build_s,
+            "query_ms": {"p50": float(np.percentile(q_ms, 50)), "p95": float(np.percentile(q_ms, 95))},
+        }
+    return result
