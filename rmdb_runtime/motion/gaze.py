@@ -1,0 +1,73 @@
+"""Gaze movement planning of appendix B (after Masuko et al.): how a gaze toward a point is
+shared between the head and the eyes, with eye convergence.
+
+Angles here are in the robot frame's sense: yaw positive toward +x (the robot's left), pitch
+positive upward. (The thesis' figure measures x the other way, which is why its eq. B.4-B.5
+read x +- l/2 where we read x -+ l/2: the left eye sits at +l/2 here.)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+SHARING_FULL_RAD = np.pi / 12    # eq. B.1: below this the eyes carry the gaze alone
+SHARING_NONE_RAD = np.pi / 6     # above this the head carries it
+
+
+def sharing_rate(v_rad):
+    """D = E / V of eq. B.1 for gaze angle V."""
+    v = np.abs(np.asarray(v_rad, dtype=np.float64))
+    ramp = (SHARING_NONE_RAD - v) / (SHARING_NONE_RAD - SHARING_FULL_RAD)
+    return np.where(v <= SHARING_FULL_RAD, 1.0, np.where(v <= SHARING_NONE_RAD, ramp, 0.0))
+
+
+@dataclass(frozen=True)
+class EyeGeometry:
+    pivot_m: np.ndarray          # the head's yaw/pitch centre, robot frame
+    interocular_m: float         # l of eq. B.4-B.5
+    eye_forward_m: float         # d: eyes in front of the pivot
+    eye_height_m: float          # eyes above the pivot
+
+    @classmethod
+    def from_description(cls, robot) -> "EyeGeometry":
+        """From the description's neck frame and eye markers at the neutral pose."""
+        from ..robot.kinematics import frame_transforms, marker
+
+        q = robot.neutral[None]
+        _rot, pos = frame_transforms(robot, q)
+        names = [f.name for f in robot.frames]
+        pivot = pos[0, names.index("neck_yaw")]
+        el, er = marker(robot, q, "eye_l")[0], marker(robot, q, "eye_r")[0]
+        mid = 0.5 * (el + er)
+        return cls(pivot, float(np.linalg.norm(el - er)), float(mid[2] - pivot[2]), float(mid[1] - pivot[1]))
+
+
+@dataclass(frozen=True)
+class GazeAngles:
+    gaze_yaw: float       # V_x (eq. B.2)
+    head_yaw: float       # H_x (eq. B.3)
+    eye_yaw_l: float      # E_xl (eq. B.4), relative to the head
+    eye_yaw_r: float      # E_xr (eq. B.5)
+    gaze_pitch: float     # V_y, likewise vertically
+    head_pitch: float     # H_y
+    eye_pitch: float      # E_y (both eyes: no vertical convergence)
+
+
+def gaze_angles(target_m, eyes: EyeGeometry, alpha: float = 0.5) -> GazeAngles:
+    """Head and eye angles that look at `target_m` (robot frame, metres); alpha of eq. B.3."""
+    if not 0.0 <= alpha <= 1.0:
+        raise ValueError(f"alpha must be within [0, 1], got {alpha}")
+    rel = np.asarray(target_m, dtype=np.float64) - eyes.pivot_m
+    v_x = float(np.arctan2(rel[0], rel[2]))                                    # eq. B.2
+    h_x = float((1.0 - alpha * sharing_rate(v_x)) * v_x)                      # eq. B.3
+    c, s = np.cos(h_x), np.sin(h_x)
+    x_hat, z_hat = c * rel[0] - s * rel[2], s * rel[0] + c * rel[2]           # target in head coordinates
+    half = 0.5 * eyes.interocular_m
+    e_l = float(np.arctan2(x_hat - half, z_hat - eyes.eye_forward_m))         # eq. B.4
+    e_r = float(np.arctan2(x_hat + half, z_hat - eyes.eye_forward_m))         # eq. B.5
+    dy = rel[1] - eyes.eye_height_m
+    v_y = float(np.arctan2(dy, z_hat - eyes.eye_forward_m))
+    h_y = float((1.0 - alpha * sharing_rate(v_y)) * v_y)
+    return GazeAngles(v_x, h_x, e_l, e_r, v_y, h_y, v_y - h_y)
