@@ -90,7 +90,7 @@ def test_dp_matching_finds_a_planted_time_stretched_subsequence():
     a, b, _ = refine_span(query, data, np.ones(600, bool), 390, 470, margin=15, min_len=20)
     assert abs(a - 400) <= 2 and abs(b - 455) <= 2
     valid = np.ones(600, bool)
-    valid[420] = False                                                  # untracked frame: no path
+    valid[415:425] = False                                              # untracked run: no path through
     cost, _ = subsequence_dtw(query, data, valid)
     assert cost[454] > regions[0][2]
 

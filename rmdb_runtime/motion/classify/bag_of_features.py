@@ -30,10 +30,11 @@ class BagOfFeatures:
     """Codebooks per factor (K_m = 4 for each m subset, K_a = 6 for each a subset: K = 30 for
     the Bag-of-motion-features; one factor with K = 60 for method (d) on positions p)."""
 
-    def __init__(self, factors: list[Factor], levels: int = 2, seed: int = 0):
+    def __init__(self, factors: list[Factor], levels: int = 2, seed: int = 0, soft: float = 0.0):
         self.factors = list(factors)
         self.levels = int(levels)
         self.seed = int(seed)
+        self.soft = float(soft)      # 0: hard assignment (the thesis); > 0: kernel codebook width
 
     @property
     def n_bins(self) -> int:
@@ -47,7 +48,28 @@ class BagOfFeatures:
         x = np.concatenate(features)
         self.codebooks_ = [kmeans(x[:, f.start:f.stop], f.k, seed=self.seed + n)
                            for n, f in enumerate(self.factors)]
+        # kernel width per factor: the median distance of a frame to its nearest centre
+        self.sigma_ = np.array([_median_nearest(x[:, f.start:f.stop], cb) for f, cb in zip(self.factors, self.codebooks_)])
         return self
+
+    def weights(self, features: np.ndarray) -> np.ndarray:
+        """(T, D) -> (T, n_bins) bin weights; each factor's weights of a valid frame sum to 1.
+        Hard assignment puts the whole count in the nearest bin (the thesis); with `soft` > 0
+        the count spreads over near centres, exp(-(d^2 - d_min^2) / (2 (soft sigma)^2))."""
+        out = np.zeros((len(features), self.n_bins), dtype=np.float64)
+        for f, cb, off, sig in zip(self.factors, self.codebooks_, self.offsets, self.sigma_):
+            x = features[:, f.start:f.stop]
+            ok = np.isfinite(x).all(axis=1)
+            xv = x[ok]
+            d2 = np.maximum((xv ** 2).sum(1)[:, None] - 2.0 * xv @ cb.T + (cb ** 2).sum(1)[None, :], 0.0)
+            if self.soft > 0:
+                w = np.exp(-(d2 - d2.min(axis=1, keepdims=True)) / (2.0 * (self.soft * sig) ** 2 + 1e-12))
+                w /= w.sum(axis=1, keepdims=True)
+            else:
+                w = np.zeros_like(d2)
+                w[np.arange(len(d2)), np.argmin(d2, axis=1)] = 1.0
+            out[np.flatnonzero(ok)[:, None], off + np.arange(f.k)[None, :]] = w
+        return out
 
     def transform(self, features: np.ndarray) -> np.ndarray:
         """(T, D) features -> (T, n_factors) global bin indices; -1 where a frame is invalid."""
@@ -63,6 +85,8 @@ class BagOfFeatures:
         arrays["factor_ranges"] = np.array([[f.start, f.stop, f.k] for f in self.factors], dtype=np.int64)
         arrays["levels"] = np.array(self.levels)
         arrays["seed"] = np.array(self.seed)
+        arrays["soft"] = np.array(self.soft)
+        arrays["sigma"] = self.sigma_
         with atomic_open(path, "wb") as fh:
             np.savez(fh, **arrays)
 
@@ -71,14 +95,30 @@ class BagOfFeatures:
         with np.load(path, allow_pickle=False) as z:
             factors = [Factor(str(n), int(a), int(b), int(k))
                        for n, (a, b, k) in zip(z["factor_names"], z["factor_ranges"])]
-            obj = cls(factors, levels=int(z["levels"]), seed=int(z["seed"]))
+            obj = cls(factors, levels=int(z["levels"]), seed=int(z["seed"]), soft=float(z["soft"]))
             obj.codebooks_ = [z[f"codebook_{n}"] for n in range(len(factors))]
+            obj.sigma_ = z["sigma"]
         return obj
 
 
 def pyramid_weights(levels: int) -> np.ndarray:
     """Eq. 3.9: 1/2^L for level 0, 1/2^(L-l+1) for level l >= 1."""
     return np.array([1.0 / 2 ** levels] + [1.0 / 2 ** (levels - l + 1) for l in range(1, levels + 1)])
+
+
+def _median_nearest(x: np.ndarray, centres: np.ndarray) -> float:
+    x = x[np.isfinite(x).all(axis=1)]
+    if len(x) > 20_000:
+        x = x[:: len(x) // 20_000]
+    d2 = (x ** 2).sum(1)[:, None] - 2.0 * x @ centres.T + (centres ** 2).sum(1)[None, :]
+    return float(np.sqrt(np.maximum(np.median(d2.min(axis=1)), 1e-12)))
+
+
+def cumulative_weights(weights: np.ndarray) -> np.ndarray:
+    """(T+1, n_bins) running sums of per-frame bin weights (soft or hard)."""
+    out = np.zeros((len(weights) + 1, weights.shape[1]), dtype=np.float64)
+    np.cumsum(weights, axis=0, out=out[1:])
+    return out
 
 
 def cumulative_counts(codes: np.ndarray, n_bins: int) -> np.ndarray:

@@ -191,7 +191,7 @@ def plot_histogram(capture: str, codebook: str | None, data: str | None, out_png
     """Fig. 4.3: the Bag-of-motion-features histogram (level 0) of a capture span, per factor."""
     from ...atomic import atomic_open
     from ...plots import _pyplot
-    from .bag_of_features import BagOfFeatures, cumulative_counts, pyramid_histograms
+    from .bag_of_features import BagOfFeatures, cumulative_weights, pyramid_histograms
     from .features import motion_features
 
     fmt, path, a_s, b_s = parse_query(capture)
@@ -205,8 +205,7 @@ def plot_histogram(capture: str, codebook: str | None, data: str | None, out_png
         bag = idx.bag_
     a = 0 if a_s is None else int(a_s * seq.rate_hz)
     b = seq.n_frames if b_s is None else int(b_s * seq.rate_hz)
-    codes = bag.transform(feat[a:b])
-    h = pyramid_histograms(cumulative_counts(codes, bag.n_bins), np.array([0]), np.array([b - a]), 0)[0]
+    h = pyramid_histograms(cumulative_weights(bag.weights(feat[a:b])), np.array([0]), np.array([b - a]), 0)[0]
     plt = _pyplot()
     fig, axes = plt.subplots(1, len(bag.factors), figsize=(2.0 * len(bag.factors) + 2, 2.8), sharey=True)
     axes = np.atleast_1d(axes)

@@ -15,23 +15,22 @@ import numpy as np
 
 @numba.njit(cache=True, nogil=True)
 def subsequence_dtw(query, data, data_valid):
-    """-> (cost (m,), start (m,)): the best length-normalised cost of matching the whole query
-    to data[start..j], for every end j. Invalid data frames cannot be on a path."""
+    """-> (cost (m,), start (m,)): the best mean frame distance of matching the whole query
+    to data[start..j], for every end j. Steps (1, 1), (1, 2) and (2, 1) only (Itakura-style
+    slope limits): the matched span is between half and twice the query's length and a query
+    can never fold onto a few data frames, which unconstrained subsequence DTW lets it do.
+    Invalid data frames cannot be on a path."""
     n, d = query.shape
     m = data.shape[0]
     inf = np.inf
-    prev_cost = np.empty(m)
-    prev_len = np.empty(m, dtype=np.int64)
-    prev_start = np.empty(m, dtype=np.int64)
-    cur_cost = np.empty(m)
-    cur_len = np.empty(m, dtype=np.int64)
-    cur_start = np.empty(m, dtype=np.int64)
+    cost = np.full((3, m), inf)                 # rows i, i-1, i-2 in a ring
+    length = np.zeros((3, m), dtype=np.int64)
+    start = np.zeros((3, m), dtype=np.int64)
     for i in range(n):
+        cur, p1, p2 = i % 3, (i - 1) % 3, (i - 2) % 3
         for j in range(m):
             if not data_valid[j]:
-                cur_cost[j] = inf
-                cur_len[j] = 1
-                cur_start[j] = j
+                cost[cur, j] = inf
                 continue
             c = 0.0
             for k in range(d):
@@ -39,25 +38,23 @@ def subsequence_dtw(query, data, data_valid):
                 c += diff * diff
             c = np.sqrt(c)
             if i == 0:
-                best, blen, bstart = 0.0, 0, j            # free start anywhere in B
-            else:
-                best, blen, bstart = prev_cost[j], prev_len[j], prev_start[j]       # (i-1, j)
-                if j > 0:
-                    if prev_cost[j - 1] <= best:                                      # (i-1, j-1)
-                        best, blen, bstart = prev_cost[j - 1], prev_len[j - 1], prev_start[j - 1]
-                    if cur_cost[j - 1] < best:                                        # (i, j-1)
-                        best, blen, bstart = cur_cost[j - 1], cur_len[j - 1], cur_start[j - 1]
-            cur_cost[j] = best + c
-            cur_len[j] = blen + 1
-            cur_start[j] = bstart
-        for j in range(m):
-            prev_cost[j] = cur_cost[j]
-            prev_len[j] = cur_len[j]
-            prev_start[j] = cur_start[j]
+                cost[cur, j], length[cur, j], start[cur, j] = c, 1, j      # free start
+                continue
+            best, blen, bst = inf, 0, 0
+            if j >= 1 and cost[p1, j - 1] < best:                          # (1, 1)
+                best, blen, bst = cost[p1, j - 1], length[p1, j - 1], start[p1, j - 1]
+            if j >= 2 and cost[p1, j - 2] < best:                          # (1, 2): data runs faster
+                best, blen, bst = cost[p1, j - 2], length[p1, j - 2], start[p1, j - 2]
+            if i >= 2 and j >= 1 and cost[p2, j - 1] < best:               # (2, 1): data runs slower
+                best, blen, bst = cost[p2, j - 1], length[p2, j - 1], start[p2, j - 1]
+            cost[cur, j] = best + c
+            length[cur, j] = blen + 1
+            start[cur, j] = bst
+    last = (n - 1) % 3
     out = np.empty(m)
     for j in range(m):
-        out[j] = prev_cost[j] / prev_len[j] if prev_cost[j] < inf else inf
-    return out, prev_start.copy()
+        out[j] = cost[last, j] / length[last, j] if cost[last, j] < inf else inf
+    return out, start[last].copy()
 
 
 def local_minima(cost: np.ndarray, radius: int) -> np.ndarray:
@@ -96,10 +93,12 @@ def refine_span(query: np.ndarray, data: np.ndarray, valid: np.ndarray, start: i
 
 
 @numba.njit(cache=True, nogil=True, parallel=True)
-def refine_spans(query, data, valid, rec_offset, rec_len, spans, margin, min_len):
+def refine_spans(query, data, valid, rec_offset, rec_len, spans, margin, min_len, min_inside):
     """refine_span for many (recording, start, stop) rows at once, spread over the cores;
-    `data`/`valid` hold every recording back to back from `rec_offset`."""
-    out = np.empty((spans.shape[0], 2), dtype=np.int64)
+    `data`/`valid` hold every recording back to back from `rec_offset`. A refined region must
+    lie at least `min_inside` within its window, so the DP adjusts the boundaries of what the
+    histograms found instead of wandering into the margin. -> (k, 3): start, stop, cost."""
+    out = np.empty((spans.shape[0], 3), dtype=np.float64)
     for k in numba.prange(spans.shape[0]):
         r, start, stop = spans[k, 0], spans[k, 1], spans[k, 2]
         a = max(0, start - margin)
@@ -108,10 +107,12 @@ def refine_spans(query, data, valid, rec_offset, rec_len, spans, margin, min_len
         cost, st = subsequence_dtw(query, data[o + a:o + b], valid[o + a:o + b])
         best, bj = np.inf, -1
         for j in range(b - a):
-            if j + 1 - st[j] >= min_len and cost[j] < best:
+            length = j + 1 - st[j]
+            inside = min(a + j + 1, stop) - max(a + st[j], start)
+            if length >= min_len and inside >= min_inside * length and cost[j] < best:
                 best, bj = cost[j], j
         if bj < 0:
-            out[k, 0], out[k, 1] = start, stop
+            out[k, 0], out[k, 1], out[k, 2] = start, stop, np.inf
         else:
-            out[k, 0], out[k, 1] = a + st[bj], a + bj + 1
+            out[k, 0], out[k, 1], out[k, 2] = a + st[bj], a + bj + 1, best
     return out

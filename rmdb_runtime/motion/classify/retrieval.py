@@ -19,7 +19,7 @@ import numba
 import numpy as np
 
 from ..mocap.marker_sequence import MarkerSequence
-from .bag_of_features import BagOfFeatures, Factor, cumulative_counts, intersection_scores, pyramid_histograms
+from .bag_of_features import BagOfFeatures, Factor, cumulative_weights, intersection_scores, pyramid_histograms
 from .features import A_FACTORS, M_FACTORS, FeatureConfig, motion_features, pose_features
 from .match_web import match_regions, refine_spans
 
@@ -39,8 +39,14 @@ class RetrievalConfig:
     refine: bool = True                # DP refinement of retrieved spans (method a)
     refine_top: int = 200              # how many of the best spans to refine
     refine_margin_s: float = 1.0
+    refine_min_inside: float = 0.5     # share of a refined region inside its window
+    rerank: bool = True                # order refined spans by their DP cost (3.4.2)
     min_match_share: float = 0.5       # a DP region is at least this share of the query's length
-    dp_scale_group: int = 4            # scales averaged together for the DP distance on f
+    dp_scale_group: int = 10           # scales averaged together for the DP distance on f
+    dp_movement_weight: float = 0.5    # movement block vs appearance block in the DP distance
+    soft: float = 5.0                  # bomf's kernel-codebook width, in units of the median
+                                       # distance to the nearest centre (0: hard, the thesis)
+    soft_p: float = 0.0                # the same for method (d) (0: hard, as Raptis et al.)
     seed: int = 0
 
 
@@ -95,7 +101,7 @@ class MotionIndex:
         g = self.cfg.dp_scale_group if n % self.cfg.dp_scale_group == 0 else 1
         m = z[:, :3 * n].reshape(len(z), 3, n // g, g).mean(axis=3).reshape(len(z), -1)
         a = z[:, 3 * n:]
-        m *= np.sqrt(a.shape[1] / m.shape[1])
+        m *= self.cfg.dp_movement_weight * np.sqrt(a.shape[1] / m.shape[1])
         return np.ascontiguousarray(np.concatenate([m, a], axis=1))
 
     # ---- build ---------------------------------------------------------------------------
@@ -139,7 +145,8 @@ class MotionIndex:
     def _build_windows(self) -> None:
         cfg = self.cfg
         dim = self.recs_[0].feat.shape[1]
-        self.bag_ = BagOfFeatures(self._factors(dim), levels=cfg.levels, seed=cfg.seed)
+        soft = cfg.soft if self.method == "bomf" else cfg.soft_p
+        self.bag_ = BagOfFeatures(self._factors(dim), levels=cfg.levels, seed=cfg.seed, soft=soft)
         self.bag_.fit([r.feat for r in self.recs_])
         rate = self.recs_[0].seq.rate_hz
         shift = max(1, int(round(cfg.shift_s * rate)))
@@ -147,8 +154,7 @@ class MotionIndex:
         rows, meta = [], []
         self.cums_ = []
         for k, r in enumerate(self.recs_):
-            codes = self.bag_.transform(r.feat)
-            cum = cumulative_counts(codes, self.bag_.n_bins)
+            cum = cumulative_weights(self.bag_.weights(r.feat))
             self.cums_.append(cum)
             valid_cum = np.concatenate([[0], np.cumsum(r.valid)])
             for length in lengths:
@@ -180,8 +186,7 @@ class MotionIndex:
 
     def _query_windows(self, qfeat, allowed) -> list[Span]:
         cfg = self.cfg
-        codes = self.bag_.transform(qfeat)
-        cum = cumulative_counts(codes, self.bag_.n_bins)
+        cum = cumulative_weights(self.bag_.weights(qfeat))
         q = pyramid_histograms(cum, np.array([0]), np.array([len(qfeat)]), cfg.levels)[0]
         scores = intersection_scores(q, self.rows_, cfg.levels, self.bag_.n_bins)
         scores[~allowed[self.meta_[:, 0]]] = -np.inf
@@ -195,7 +200,9 @@ class MotionIndex:
         return spans
 
     def _refine(self, qfeat, spans: list[Span]) -> list[Span]:
-        """Coarse-to-fine (3.4.2): DP-match the query around the best `refine_top` windows."""
+        """Coarse-to-fine (3.4.2): the histograms limit the search to the best `refine_top`
+        windows; DP matching then fits each one's boundaries and, with `rerank`, its cost
+        orders them (Match Web's similarity, inside the region the histograms found)."""
         if not spans:
             return spans
         q = np.ascontiguousarray(self._dp_features(qfeat))
@@ -204,9 +211,20 @@ class MotionIndex:
         min_len = max(2, int(self.cfg.min_match_share * len(q)))
         head = spans[:self.cfg.refine_top]
         rows = np.array([(s.recording, s.start, s.stop) for s in head], dtype=np.int64)
-        ab = refine_spans(q, self.dp_all_, self.valid_all_, self.rec_offset_, self.rec_len_,
-                          rows, margin, min_len)
-        refined = [Span(s.recording, int(a), int(b), s.score) for s, (a, b) in zip(head, ab)]
+        res = refine_spans(q, self.dp_all_, self.valid_all_, self.rec_offset_, self.rec_len_,
+                           rows, margin, min_len, self.cfg.refine_min_inside)
+        refined = [Span(s.recording, int(a), int(b), s.score if not self.cfg.rerank else -float(c))
+                   for s, (a, b, c) in zip(head, res)]
+        if self.cfg.rerank:
+            order = np.argsort([-x.score for x in refined], kind="stable")
+            refined = [refined[i] for i in order]
+            meta = np.array([(x.recording, x.start, x.stop) for x in refined], dtype=np.int64)
+            keep = _suppress(np.arange(len(refined)), meta, len(self.recs_), self.cfg.max_overlap)
+            refined = [refined[i] for i in keep]
+            floor = min((x.score for x in refined if np.isfinite(x.score)), default=0.0)
+            tail = [Span(s.recording, s.start, s.stop, floor - 1.0 - k) for k, s in
+                    enumerate(spans[self.cfg.refine_top:])]
+            return refined + tail
         return refined + spans[self.cfg.refine_top:]
 
     def _query_dp(self, qfeat, allowed) -> list[Span]:
