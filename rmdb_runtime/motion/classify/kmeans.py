@@ -5,9 +5,12 @@ from __future__ import annotations
 import numpy as np
 
 
-def kmeans(x: np.ndarray, k: int, seed: int = 0, iters: int = 50, max_fit_rows: int = 60_000) -> np.ndarray:
+def kmeans(x: np.ndarray, k: int, seed: int = 0, iters: int = 30, max_fit_rows: int = 30_000,
+           tol: float = 1e-4) -> np.ndarray:
     """Centres (k, D) of the rows of x (NaN rows ignored); fitted on at most `max_fit_rows`
-    rows drawn with the seed, which loses nothing measurable for K <= 60 and keeps a build fast."""
+    rows drawn with the seed (500 rows per centre even at K = 60: the codebook does not
+    change measurably and the build stays fast). Stops when no centre moves more than `tol`
+    of the data's spread."""
     rng = np.random.default_rng(seed)
     x = x[np.isfinite(x).all(axis=1)]
     if len(x) < k:
@@ -15,6 +18,7 @@ def kmeans(x: np.ndarray, k: int, seed: int = 0, iters: int = 50, max_fit_rows: 
     if len(x) > max_fit_rows:
         x = x[rng.choice(len(x), max_fit_rows, replace=False)]
     x = x.astype(np.float64)
+    spread = float(x.std(axis=0).max()) or 1.0
     centres = np.empty((k, x.shape[1]))
     centres[0] = x[rng.integers(len(x))]
     d2 = ((x - centres[0]) ** 2).sum(axis=1)
@@ -25,14 +29,21 @@ def kmeans(x: np.ndarray, k: int, seed: int = 0, iters: int = 50, max_fit_rows: 
         d2 = np.minimum(d2, ((x - centres[c]) ** 2).sum(axis=1))
     labels = None
     for _ in range(iters):
-        new = assign(x, centres)
+        # nearest centre: |x|^2 is the same for every centre, so argmin of |c|^2 - 2 x.c
+        new = np.argmin((centres ** 2).sum(axis=1)[None, :] - 2.0 * (x @ centres.T), axis=1)
         if labels is not None and np.array_equal(new, labels):
             break
         labels = new
-        for c in range(k):
-            members = x[labels == c]
-            if len(members):
-                centres[c] = members.mean(axis=0)
+        counts = np.bincount(labels, minlength=k)
+        sums = np.zeros_like(centres)
+        for dim in range(x.shape[1]):
+            sums[:, dim] = np.bincount(labels, weights=x[:, dim], minlength=k)
+        filled = counts > 0
+        moved = np.zeros(k)
+        moved[filled] = np.abs(sums[filled] / counts[filled, None] - centres[filled]).max(axis=1)
+        centres[filled] = sums[filled] / counts[filled, None]
+        if moved.max() <= tol * spread:
+            break
     return centres
 
 

@@ -36,6 +36,7 @@ class RetrievalConfig:
     levels: int = 2                    # temporal pyramid levels L (Fig. 3.4 draws three levels)
     min_valid_share: float = 0.8       # windows with more untracked frames are not scored
     max_overlap: float = 0.5           # overlap (of the shorter span) that makes two spans one
+    max_candidates: int = 30_000       # windows ranked per query before suppression
     refine: bool = True                # DP refinement of retrieved spans (method a)
     refine_top: int = 200              # how many of the best spans to refine
     refine_margin_s: float = 1.0
@@ -43,7 +44,7 @@ class RetrievalConfig:
     rerank: bool = True                # order refined spans by their DP cost (3.4.2)
     min_match_share: float = 0.5       # a DP region is at least this share of the query's length
     dp_scale_group: int = 10           # scales averaged together for the DP distance on f
-    dp_movement_weight: float = 0.5    # movement block vs appearance block in the DP distance
+    dp_movement_weight: float = 0.25   # movement block vs appearance block in the DP distance
     soft: float = 5.0                  # bomf's kernel-codebook width, in units of the median
                                        # distance to the nearest centre (0: hard, the thesis)
     soft_p: float = 0.0                # the same for method (d) (0: hard, as Raptis et al.)
@@ -190,7 +191,12 @@ class MotionIndex:
         q = pyramid_histograms(cum, np.array([0]), np.array([len(qfeat)]), cfg.levels)[0]
         scores = intersection_scores(q, self.rows_, cfg.levels, self.bag_.n_bins)
         scores[~allowed[self.meta_[:, 0]]] = -np.inf
-        order = np.argsort(-scores, kind="stable")
+        cap = self.cfg.max_candidates
+        if cap and len(scores) > cap:   # only the best windows can survive suppression anyway
+            top = np.argpartition(-scores, cap)[:cap]
+            order = top[np.argsort(-scores[top], kind="stable")]
+        else:
+            order = np.argsort(-scores, kind="stable")
         order = order[np.isfinite(scores[order])]
         keep = _suppress(order, self.meta_, len(self.recs_), cfg.max_overlap)
         spans = [Span(int(self.meta_[i, 0]), int(self.meta_[i, 1]), int(self.meta_[i, 2]), float(scores[i]))
