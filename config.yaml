@@ -80,6 +80,36 @@ rules:                        # episode rules (thesis 5.3.2, appendix C)
     reception: [0.3, 0.8, 2.5]
     elevator: [-1.0, 1.0, 2.0]
 
+speech:                       # speech recognition (thesis 5.3.5)
+  backend: text               # text (utterances via `rmdb hear`) | pocketsphinx | vosk
+  vosk_model: null            # a Vosk model directory (https://alphacephei.com/vosk/models)
+  device: null                # sounddevice input device; null: the system default
+  vad_window_s: 0.3           # end-of-utterance detection window
+  vad_ratio: 0.9
+  vad_mode: 1                 # 0 lenient .. 3 aggressive
+  names: []                   # words the keyword scorer treats as names (score 100)
+
+camera:                       # speaker detection (thesis 5.3.4)
+  backend: none               # none (people via `rmdb person`) | opencv
+  source: "0"                 # camera index, device path, or a video/image file
+  width_px: 640
+  height_px: 480
+  focal_px: 600.0             # pinhole focal length; principal point at the image centre
+  position_m: [0.0, 1.15, 0.12]   # camera in the robot frame (x left, y up, z forward)
+  yaw_rad: 0.0
+  pitch_rad: 0.0              # positive looks down
+  face_width_m: 0.15          # a face this wide gives the distance from its size in pixels
+  scale_factor: 1.15          # Haar cascade pyramid step
+  min_neighbors: 5
+  min_face_px: 40
+  detect_width_px: 320        # frames are downscaled to this width for detection
+  tape_hsv:                   # microphone tape colours, OpenCV HSV (hue 0-179): lo..hi
+    yellow: [20, 100, 100, 35, 255, 255]
+    blue: [100, 120, 70, 125, 255, 255]
+  min_tape_px: 150            # smaller colour blobs are not microphones
+  track_max_jump_m: 0.5       # a face further than this from a track starts a new person
+  retry_s: 2.0                # a camera that fails is reopened after this long
+
 logging:
   level: INFO
   interactions_path: ~/.cache/rmdb/interactions.jsonl   # one JSON line per interaction

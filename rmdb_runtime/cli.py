@@ -251,6 +251,9 @@ def cmd_bench(args) -> int:
     elif args.bench_cmd == "transitions":
         from .bench.transitions_bench import run as bench
         result = bench(trials=args.trials, seed=args.seed, ompl=not args.no_ompl, config_path=args.config)
+    elif args.bench_cmd == "speech":
+        from .sensors.commands import bench_speech
+        result = bench_speech(args.data, args.backend)
     elif args.bench_cmd == "rules":
         from .bench.rules_bench import run as bench
         result = bench(n_rules=args.rules, events=args.events)
@@ -280,6 +283,33 @@ def cmd_db(args) -> int:
     for item in result.get("skipped", []):
         print(f"skipped {item['file']}: {item['reason']}", file=sys.stderr)
     _emit_json(result, args.json or "-")
+    return 0
+
+
+def cmd_sense(args) -> int:
+    from .config import load_config
+    from .sensors import commands as c
+
+    cfg = load_config(args.config)
+    if args.sense_cmd == "speech":
+        result = c.sense_speech(args.file, args.backend or cfg.speech.backend_for_files,
+                                cfg.speech.vosk_model, cfg.rules.language)
+        if not args.json:
+            for u in result["utterances"]:
+                words = " ".join(f"{w['word']}({w['confidence']:.2f})" for w in u["words"])
+                top = sorted(u["keywords"].items(), key=lambda kv: -kv[1])[:6]
+                print(f"[{u['start_s']:.2f}-{u['end_s']:.2f} s] {words}")
+                print("  keywords: " + ", ".join(f"{k}={v:.0f}" for k, v in top))
+            return 0
+    else:
+        result = c.sense_faces(args.source, cfg.camera)
+        if not args.json:
+            print(f"{len(result['people'])} people; speaker: {result['speaker'] or 'none'}")
+            for p in result["people"]:
+                x, y, z = p["position_m"]
+                print(f"  {p['id']}: at ({x:+.2f}, {y:+.2f}, {z:+.2f}) m, face {p['face_px'][2]} px")
+            return 0
+    _emit_json(result, args.json)
     return 0
 
 
@@ -373,6 +403,17 @@ def build_parser() -> argparse.ArgumentParser:
     ph.add_argument("--out", default="histogram.png")
     pl.set_defaults(func=cmd_plot)
 
+    se = sub.add_parser("sense", help="run a sensor once (calibration on site)")
+    sesub = se.add_subparsers(dest="sense_cmd", required=True)
+    ss = sesub.add_parser("speech", help="recognise a WAV/RAW file: words, confidences, keywords")
+    ss.add_argument("file")
+    ss.add_argument("--backend", choices=["vosk", "pocketsphinx"], help="default: speech.backend")
+    ss.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    sf = sesub.add_parser("faces", help="speaker detection on an image file or a camera")
+    sf.add_argument("source", help="image file, or a camera device index / path")
+    sf.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    se.set_defaults(func=cmd_sense)
+
     db = sub.add_parser("db", help="motion database: classification, retrieval, evaluation")
     dbsub = db.add_subparsers(dest="db_cmd", required=True)
     de = dbsub.add_parser("evaluate", help="leave-one-person-out retrieval on MSRC-12 (Table 4.1)")
@@ -410,6 +451,12 @@ def build_parser() -> argparse.ArgumentParser:
     bt.add_argument("--seed", type=int, default=0)
     bt.add_argument("--no-ompl", action="store_true", help="skip the OMPL RRTConnect comparison")
     bt.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    bs = bsub.add_parser("speech", help="word error rate on clips with transcripts")
+    bs.add_argument("--data", default=str(Path(os.environ.get(
+        "RMDB_SHARED_DATA", Path(__file__).resolve().parents[1].parent / "shared" / "data")) / "speech"),
+        help="directory of clips with transcripts (default: ../shared/data/speech)")
+    bs.add_argument("--backend", default="pocketsphinx", choices=["vosk", "pocketsphinx"])
+    bs.add_argument("--json", nargs="?", const="-", metavar="OUT")
     br = bsub.add_parser("rules")
     br.add_argument("--rules", type=int, default=200, help="synthetic rule count")
     br.add_argument("--events", type=int, default=2000)

@@ -110,6 +110,54 @@ RULES_SCHEMA = {
     "robot_name": (str, "Actroid", None),
     "locations": (dict, {}, _locations_check),
 }
+def _hsv_ranges_check(v):
+    if not isinstance(v, dict) or not v:
+        return "must map colour names to [h_lo, s_lo, v_lo, h_hi, s_hi, v_hi]"
+    for name, r in v.items():
+        if not (isinstance(r, list) and len(r) == 6 and all(isinstance(c, int) and 0 <= c <= 255 for c in r)):
+            return f"{name}: expected six integers 0-255 (OpenCV HSV: hue 0-179)"
+    return None
+
+
+def _vec_check(n):
+    def check(v):
+        if not (isinstance(v, list) and len(v) == n
+                and all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in v)):
+            return f"expected a list of {n} numbers"
+        return None
+    return check
+
+
+SPEECH_SCHEMA = {
+    "backend": (str, "text", lambda v: None if v in ("text", "pocketsphinx", "vosk")
+                else "must be 'text', 'pocketsphinx' or 'vosk'"),
+    "vosk_model": (str, None, None),
+    "device": (str, None, None),             # sounddevice input device (name or index); None: default
+    "vad_window_s": (float, 0.3, _positive),
+    "vad_ratio": (float, 0.9, lambda v: None if 0 < v < 1 else "must be within (0, 1)"),
+    "vad_mode": (int, 1, lambda v: None if 0 <= v <= 3 else "must be 0-3"),
+    "names": (list, [], None),                # words scored as names (Table 5.1: 100)
+}
+CAMERA_SCHEMA = {
+    "backend": (str, "none", lambda v: None if v in ("none", "opencv") else "must be 'none' or 'opencv'"),
+    "source": (str, "0", None),               # device index, device path or video/image file
+    "width_px": (int, 640, _positive),
+    "height_px": (int, 480, _positive),
+    "focal_px": (float, 600.0, _positive),    # pinhole intrinsics; principal point at the centre
+    "position_m": (list, [0.0, 1.15, 0.12], _vec_check(3)),   # camera in the robot frame
+    "yaw_rad": (float, 0.0, None),
+    "pitch_rad": (float, 0.0, None),          # positive: looking down
+    "face_width_m": (float, 0.15, _positive), # distance from face size
+    "scale_factor": (float, 1.15, lambda v: None if v > 1 else "must be above 1"),
+    "min_neighbors": (int, 5, _positive),
+    "min_face_px": (int, 40, _positive),
+    "detect_width_px": (int, 320, _positive), # frames are downscaled to this for detection
+    "tape_hsv": (dict, {"yellow": [20, 100, 100, 35, 255, 255], "blue": [100, 120, 70, 125, 255, 255]},
+                 _hsv_ranges_check),
+    "min_tape_px": (int, 150, _positive),
+    "track_max_jump_m": (float, 0.5, _positive),
+    "retry_s": (float, 2.0, _positive),
+}
 LOG_SCHEMA = {
     "level": (str, "INFO", lambda x: None if x.upper() in LOG_LEVELS else f"must be one of {LOG_LEVELS}"),
     "interactions_path": (str, None, None),
@@ -137,6 +185,44 @@ class RulesConfig:
 
 
 @dataclass
+class SpeechConfig:
+    backend: str = "text"
+    vosk_model: str | None = None
+    device: str | None = None
+    vad_window_s: float = 0.3
+    vad_ratio: float = 0.9
+    vad_mode: int = 1
+    names: list = field(default_factory=list)
+
+    @property
+    def backend_for_files(self) -> str:
+        """What `rmdb sense speech` uses when the daemon's backend hears no audio."""
+        return "pocketsphinx" if self.backend == "text" else self.backend
+
+
+@dataclass
+class CameraConfig:
+    backend: str = "none"
+    source: str = "0"
+    width_px: int = 640
+    height_px: int = 480
+    focal_px: float = 600.0
+    position_m: list = field(default_factory=lambda: [0.0, 1.15, 0.12])
+    yaw_rad: float = 0.0
+    pitch_rad: float = 0.0
+    face_width_m: float = 0.15
+    scale_factor: float = 1.15
+    min_neighbors: int = 5
+    min_face_px: int = 40
+    detect_width_px: int = 320
+    tape_hsv: dict = field(default_factory=lambda: {"yellow": [20, 100, 100, 35, 255, 255],
+                                                    "blue": [100, 120, 70, 125, 255, 255]})
+    min_tape_px: int = 150
+    track_max_jump_m: float = 0.5
+    retry_s: float = 2.0
+
+
+@dataclass
 class ControlConfig:
     socket_path: Path
     max_line_bytes: int = 65536
@@ -157,6 +243,8 @@ class Config:
     rules: RulesConfig = field(default_factory=RulesConfig)
     interactions_path: Path | None = None
     transition: "TransitionConfig | None" = None
+    speech: SpeechConfig = field(default_factory=SpeechConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
     raw: dict = field(default_factory=dict, repr=False)
 
     @property
@@ -268,7 +356,7 @@ def load_config(path: str | os.PathLike | None = None, driver: str | None = None
         raise ConfigError(f"{path}: expected a mapping at the top level")
     v = _Validator(path, text)
     known = {"robot", "clock", "executor", "driver", "control", "gestures", "logging", "kv", "rules",
-             "transition"}
+             "transition", "speech", "camera"}
     for k in doc:
         if k not in known:
             raise v.error((str(k),), f"unknown section (known: {', '.join(sorted(known))})")
@@ -316,6 +404,10 @@ def load_config(path: str | os.PathLike | None = None, driver: str | None = None
     rules = v.section(doc, ("rules",), RULES_SCHEMA)
     rules["directory"] = _resolve(base, rules["directory"])
     rules["locations"] = {k: tuple(float(c) for c in loc) for k, loc in rules["locations"].items()}
+    speech = v.section(doc, ("speech",), SPEECH_SCHEMA)
+    if speech["vosk_model"]:
+        speech["vosk_model"] = str(_resolve(base, speech["vosk_model"]))
+    camera = v.section(doc, ("camera",), CAMERA_SCHEMA)
 
     return Config(
         path=path,
@@ -331,5 +423,7 @@ def load_config(path: str | os.PathLike | None = None, driver: str | None = None
         rules=RulesConfig(**rules),
         interactions_path=_resolve(base, logging_["interactions_path"]),
         transition=transition,
+        speech=SpeechConfig(**speech),
+        camera=CameraConfig(**camera),
         raw=doc,
     )

@@ -19,6 +19,7 @@ STOP_WORDS = {
         very just please let's lets it's i'm you're don't isn't
     """.split()),
 }
+NAME_SCORE = 100.0       # Table 5.1: the speaker's name is the primary keyword
 CONTENT_SCORE = 80.0
 FUNCTION_SCORE = 30.0
 SENTENCE_SCORE = 10.0
@@ -26,16 +27,19 @@ _WORD = re.compile(r"[A-Za-z][A-Za-z'\-]*")
 
 
 def extract_keywords(sentence: str, language: str = "en",
-                     confidences: dict[str, float] | None = None) -> dict[str, float]:
-    """{keyword: score 0-100}. Function words keep a low score (appendix C rules match
-    "you", "what", "name"), content words a high one; the sentence itself scores lowest."""
+                     confidences: dict[str, float] | None = None,
+                     names: frozenset[str] | set[str] | None = None) -> dict[str, float]:
+    """{keyword: score 0-100}. Names score highest (Table 5.1), content words high, function
+    words low (appendix C rules still match "you", "what", "name"); the sentence itself scores
+    lowest. A recogniser's word confidence (0-1) scales each word's score."""
     stop = STOP_WORDS.get(language, set())
+    names = {n.lower() for n in names} if names else set()
     out: dict[str, float] = {}
     for raw in _WORD.findall(sentence):
         w = raw.lower().strip("'-")
         if not w:
             continue
-        score = FUNCTION_SCORE if w in stop else CONTENT_SCORE
+        score = NAME_SCORE if w in names else FUNCTION_SCORE if w in stop else CONTENT_SCORE
         if confidences and w in confidences:
             score *= max(0.0, min(1.0, confidences[w]))
         out[w] = max(out.get(w, 0.0), score)

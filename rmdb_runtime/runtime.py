@@ -82,6 +82,8 @@ class Runtime:
         self.kv = None  # opened in run(): it may need the network
         self.selector: Selector | None = None
         self.people: dict[str, Person] = {}
+        self.current_speaker: str | None = None   # id of whoever the camera sees speaking
+        self.listener = None
         self.events: asyncio.Queue = asyncio.Queue()
         self.last_event_s = self.clock.now()
         self.restarts: dict[str, int] = {}
@@ -129,6 +131,8 @@ class Runtime:
                          tg.create_task(self._supervise("kv-snapshot", self._snapshot_loop), name="kv")]
                 if isinstance(self.clock, VirtualClock):
                     tasks.append(tg.create_task(self.clock.run(speed=self.clock_speed), name="virtual-clock"))
+                if self.config.speech.backend != "text":
+                    tasks.append(tg.create_task(self._supervise("speech", self._speech_loop), name="speech"))
                 log.info("ready: driver %s, %d gestures, control socket %s",
                          self.config.driver_name, len(self.library.names()), self.control.path)
                 await self._shutdown.wait()
@@ -173,6 +177,30 @@ class Runtime:
                 log.exception("%s crashed; restarting in %.1f s", name, backoff)
                 await asyncio.sleep(backoff)
                 backoff = min(backoff * 2.0, 5.0)
+
+    async def _speech_loop(self) -> None:
+        """Microphone -> recogniser thread -> utterance events (speech.backend != text)."""
+        from .sensors.listener import SpeechListener
+        from .sensors.speech import EndpointConfig, make_recognizer
+
+        sc = self.config.speech
+        recognizer = await asyncio.to_thread(make_recognizer, sc.backend, sc.vosk_model,
+                                             EndpointConfig(sc.vad_window_s, sc.vad_ratio, sc.vad_mode))
+        self.listener = SpeechListener(recognizer, self._on_utterance, sc.device)
+        log.info("listening: %s on %s", sc.backend, sc.device or "the default microphone")
+        await self.listener.run()
+        log.info("speech source ended (%d utterances)", self.listener.utterances)
+
+    def _on_utterance(self, utt, stream_t0: float) -> None:
+        """A recognised utterance becomes an event dated at its end-of-utterance mark."""
+        latency_s = max(0.0, time.monotonic() - (stream_t0 + utt.end_s))
+        speaker = self.people.get(self.current_speaker) if self.current_speaker else None
+        log.info("heard %r (%.0f ms after its end)", utt.text, 1e3 * latency_s)
+        event = Event("utterance", self.clock.now() - latency_s, sentence=utt.text,
+                      keywords=extract_keywords(utt.text, self.config.rules.language, utt.confidences,
+                                                self.config.speech.names),
+                      speaker=speaker, people=tuple(self.people.values()))
+        self.submit(event)
 
     async def _watch_rules(self) -> None:
         virtual = isinstance(self.clock, VirtualClock)

@@ -1,0 +1,123 @@
+"""The speech coroutine: audio from a sounddevice callback stream (or a file, for tests and
+demos: `speech.device: file:PATH`) goes through a queue to the recogniser in a worker thread;
+finished utterances come back to the loop. The loop never decodes audio."""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import queue
+import threading
+import time
+from typing import Callable
+
+from .speech import SAMPLE_RATE_HZ, Recognizer, SpeechError, Utterance, read_pcm
+
+log = logging.getLogger("rmdb.speech")
+
+BLOCK_S = 0.1            # one microphone callback's worth of audio
+QUEUE_BLOCKS = 600       # a minute of audio may wait for the recogniser before blocks are dropped
+
+
+class SpeechListener:
+    def __init__(self, recognizer: Recognizer, deliver: Callable[[Utterance, float], None],
+                 device: str | None = None, realtime_files: bool = True):
+        self.recognizer = recognizer
+        self.deliver = deliver          # called on the loop with (utterance, stream start monotonic s)
+        self.device = device
+        self.realtime_files = realtime_files
+        self.dropped_blocks = 0
+        self.utterances = 0
+
+    async def run(self) -> None:
+        """Owned by the runtime's TaskGroup: returns when a file source ends, raises when the
+        audio device or the recogniser fails (the supervisor restarts it)."""
+        loop = asyncio.get_running_loop()
+        blocks: queue.Queue = queue.Queue(maxsize=QUEUE_BLOCKS)
+        done = loop.create_future()
+        stop = threading.Event()
+        t0 = time.monotonic()
+        self.recognizer.reset()
+
+        def finish(exc: BaseException | None) -> None:
+            if not done.done():
+                done.set_exception(exc) if exc else done.set_result(None)
+
+        def recognise() -> None:
+            try:
+                while not stop.is_set():
+                    block = blocks.get()
+                    utts = self.recognizer.finish() if block is None else self.recognizer.accept(block)
+                    for u in utts:
+                        self.utterances += 1
+                        loop.call_soon_threadsafe(self.deliver, u, t0)
+                    if block is None:
+                        loop.call_soon_threadsafe(finish, None)
+                        return
+            except BaseException as exc:  # noqa: BLE001 - surfaces in run() and is supervised
+                loop.call_soon_threadsafe(finish, exc)
+
+        def push(block: bytes | None) -> None:
+            try:
+                blocks.put_nowait(block)
+            except queue.Full:
+                self.dropped_blocks += 1
+
+        worker = threading.Thread(target=recognise, name="speech-recogniser", daemon=True)
+        worker.start()
+        stream = None
+        feeder = None
+        try:
+            if self.device and self.device.startswith("file:"):
+                pcm = read_pcm(self.device[5:])
+                feeder = threading.Thread(target=self._feed_file, args=(pcm, push, stop),
+                                          name="speech-file", daemon=True)
+                feeder.start()
+            else:
+                stream = self._open_stream(push, loop, finish)
+            await done
+        finally:
+            stop.set()
+            if stream is not None:
+                stream.stop()
+                stream.close()
+            push(None)
+
+    def _feed_file(self, pcm: bytes, push, stop: threading.Event) -> None:
+        step = int(BLOCK_S * SAMPLE_RATE_HZ) * 2
+        start = time.monotonic()
+        for k, i in enumerate(range(0, len(pcm), step)):
+            if stop.is_set():
+                return
+            if self.realtime_files:
+                delay = start + k * BLOCK_S - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+            push(pcm[i:i + step])
+        push(None)
+
+    def _open_stream(self, push, loop, finish):
+        try:
+            import sounddevice as sd
+        except (ImportError, OSError) as exc:
+            raise SpeechError(f"speech: no audio input ({exc}); install libportaudio2 and sounddevice, "
+                              "or use speech.backend: text") from None
+        device = self.device
+        if device is not None and device.isdigit():
+            device = int(device)
+
+        def callback(indata, frames, time_info, status):
+            if status:
+                log.warning("audio input: %s", status)
+            push(bytes(indata))
+
+        try:
+            stream = sd.RawInputStream(samplerate=SAMPLE_RATE_HZ, channels=1, dtype="int16",
+                                       blocksize=int(BLOCK_S * SAMPLE_RATE_HZ), device=device,
+                                       callback=callback,
+                                       finished_callback=lambda: loop.call_soon_threadsafe(
+                                           finish, SpeechError("audio input stream ended")))
+            stream.start()
+        except Exception as exc:
+            raise SpeechError(f"speech.device {self.device!r}: cannot open the microphone: {exc}") from None
+        return stream

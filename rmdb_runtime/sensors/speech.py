@@ -1,0 +1,268 @@
+"""Speech recognition: voice-activity endpointing, then a recogniser per utterance.
+
+Backends, chosen by name (`speech.backend` in config):
+  vosk          the default for deployments; a Kaldi model directory from `speech.vosk_model`
+  pocketsphinx  ships an English model; used here to test on real speech
+  text          no audio: utterances are typed or sent through the control socket
+
+Audio is 16 kHz mono 16-bit PCM. One endpointer (pocketsphinx's WebRTC-style VAD) marks the
+start and end of every utterance for all audio backends, so the end-of-utterance time that
+response times are measured from (6.1) means the same thing whichever recogniser runs.
+Each word carries a confidence: vosk's own, or for pocketsphinx the share of its n-best
+hypotheses that contain the word (the decoder exposes no posteriors).
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import wave
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import RmdbError
+
+SAMPLE_RATE_HZ = 16000
+BACKENDS = ("vosk", "pocketsphinx", "text")
+VOSK_MODELS_URL = "https://alphacephei.com/vosk/models"
+
+
+class SpeechError(RmdbError):
+    """A recogniser cannot start (missing model, missing package) or audio is unreadable."""
+
+
+@dataclass(frozen=True)
+class Word:
+    text: str
+    confidence: float     # 0..1
+    start_s: float        # stream time
+    end_s: float
+
+
+@dataclass(frozen=True)
+class Utterance:
+    text: str
+    words: tuple[Word, ...]
+    start_s: float
+    end_s: float          # the end-of-utterance mark (stream time)
+
+    @property
+    def confidences(self) -> dict[str, float]:
+        out: dict[str, float] = {}
+        for w in self.words:
+            out[w.text] = max(out.get(w.text, 0.0), w.confidence)
+        return out
+
+    def as_dict(self) -> dict:
+        return {"text": self.text, "start_s": self.start_s, "end_s": self.end_s,
+                "words": [{"word": w.text, "confidence": round(w.confidence, 3),
+                           "start_s": round(w.start_s, 3), "end_s": round(w.end_s, 3)} for w in self.words]}
+
+
+@dataclass
+class EndpointConfig:
+    window_s: float = 0.3         # VAD decision window
+    ratio: float = 0.9            # share of the window that must agree to switch
+    vad_mode: int = 1             # 0 (lenient) .. 3 (aggressive)
+
+
+class Segmenter:
+    """Feeds PCM bytes through the endpointer; yields (start_s, end_s, pcm) per utterance."""
+
+    def __init__(self, cfg: EndpointConfig = EndpointConfig()):
+        import pocketsphinx as ps
+
+        self._ep = ps.Endpointer(window=cfg.window_s, ratio=cfg.ratio, vad_mode=cfg.vad_mode,
+                                 sample_rate=SAMPLE_RATE_HZ)
+        self.frame_bytes = self._ep.frame_bytes
+        self._window_s = cfg.window_s
+        self._pending = b""
+        self._speech = bytearray()
+        self._start_s = 0.0
+        self._t_s = 0.0
+
+    def feed(self, pcm: bytes) -> list[tuple[float, float, bytes]]:
+        out = []
+        data = self._pending + pcm
+        n = self.frame_bytes
+        k = 0
+        while k + n <= len(data):
+            out.extend(self._frame(data[k:k + n]))
+            k += n
+        self._pending = data[k:]
+        return out
+
+    def _frame(self, frame: bytes):
+        was = self._ep.in_speech
+        speech = self._ep.process(frame)
+        self._t_s += len(frame) / (2 * SAMPLE_RATE_HZ)
+        if speech is not None:
+            if not was:
+                self._start_s = self._ep.speech_start
+                self._speech = bytearray()
+            self._speech += speech
+        if was and not self._ep.in_speech:
+            yield self._start_s, self._ep.speech_end, bytes(self._speech)
+            self._speech = bytearray()
+
+    def finish(self) -> list[tuple[float, float, bytes]]:
+        """End of stream: trailing silence closes an utterance still open."""
+        was_t = self._t_s
+        out = self.feed(b"\0" * int(2 * SAMPLE_RATE_HZ * (self._window_s + 0.3)))
+        if self._ep.in_speech:
+            out.append((self._start_s, was_t, bytes(self._speech)))
+        return out
+
+
+class Recognizer:
+    """Streaming recogniser: `accept(pcm)` and `finish()` return finished utterances."""
+
+    name = "base"
+
+    def __init__(self, endpoint: EndpointConfig = EndpointConfig()):
+        self.endpoint = endpoint
+        self.segmenter = Segmenter(endpoint)
+
+    def reset(self) -> None:
+        """A new stream: stream time starts again at zero."""
+        self.segmenter = Segmenter(self.endpoint)
+
+    def accept(self, pcm: bytes) -> list[Utterance]:
+        return [u for seg in self.segmenter.feed(pcm) if (u := self.decode(*seg)) is not None]
+
+    def finish(self) -> list[Utterance]:
+        return [u for seg in self.segmenter.finish() if (u := self.decode(*seg)) is not None]
+
+    def decode(self, start_s: float, end_s: float, pcm: bytes) -> Utterance | None:
+        raise NotImplementedError
+
+
+class PocketsphinxRecognizer(Recognizer):
+    name = "pocketsphinx"
+    NBEST = 20
+
+    def __init__(self, endpoint: EndpointConfig = EndpointConfig(), **decoder_options):
+        try:
+            import pocketsphinx as ps
+        except ImportError:
+            raise SpeechError("speech backend 'pocketsphinx' needs the pocketsphinx package "
+                              "(pip install pocketsphinx)") from None
+        super().__init__(endpoint)
+        self.decoder = ps.Decoder(loglevel="ERROR", **decoder_options)
+        self.frame_s = 1.0 / float(self.decoder.config["frate"])
+
+    def decode(self, start_s, end_s, pcm) -> Utterance | None:
+        d = self.decoder
+        d.start_utt()
+        d.process_raw(pcm, full_utt=True)
+        d.end_utt()
+        hyp = d.hyp()
+        if hyp is None or not hyp.hypstr.strip():
+            return None
+        nbest = [h.hypstr.split() for h in itertools.islice(d.nbest(), self.NBEST)] or [hyp.hypstr.split()]
+        words = []
+        for seg in d.seg():
+            text = seg.word.split("(")[0]
+            if text.startswith("<") or text.startswith("["):
+                continue
+            conf = sum(text in h for h in nbest) / len(nbest)
+            words.append(Word(text, conf, start_s + seg.start_frame * self.frame_s,
+                              start_s + (seg.end_frame + 1) * self.frame_s))
+        return Utterance(" ".join(w.text for w in words), tuple(words), start_s, end_s)
+
+
+class VoskRecognizer(Recognizer):
+    name = "vosk"
+
+    def __init__(self, model_path: str | Path | None, endpoint: EndpointConfig = EndpointConfig()):
+        if not model_path or not Path(model_path).is_dir():
+            raise SpeechError(f"speech.vosk_model: no Vosk model at {model_path!r}; download one "
+                              f"(e.g. vosk-model-small-en-us-0.15) from {VOSK_MODELS_URL}, unpack it and "
+                              "point speech.vosk_model at the directory, or use speech.backend: pocketsphinx")
+        try:
+            import vosk
+        except ImportError:
+            raise SpeechError("speech backend 'vosk' needs the vosk package (pip install vosk)") from None
+        super().__init__(endpoint)
+        vosk.SetLogLevel(-1)
+        try:
+            self.model = vosk.Model(str(model_path))
+        except Exception as exc:
+            raise SpeechError(f"speech.vosk_model: {model_path} is not a usable Vosk model: {exc}") from None
+        self._vosk = vosk
+
+    def decode(self, start_s, end_s, pcm) -> Utterance | None:
+        rec = self._vosk.KaldiRecognizer(self.model, SAMPLE_RATE_HZ)
+        rec.SetWords(True)
+        rec.AcceptWaveform(pcm)
+        result = json.loads(rec.FinalResult())
+        words = tuple(Word(w["word"], float(w.get("conf", 1.0)), start_s + w["start"], start_s + w["end"])
+                      for w in result.get("result", []))
+        if not words:
+            return None
+        return Utterance(" ".join(w.text for w in words), words, start_s, end_s)
+
+
+def make_recognizer(backend: str, vosk_model: str | None = None,
+                    endpoint: EndpointConfig = EndpointConfig()) -> Recognizer | None:
+    """The named backend; None for `text` (utterances arrive as text, no audio)."""
+    if backend == "pocketsphinx":
+        return PocketsphinxRecognizer(endpoint)
+    if backend == "vosk":
+        return VoskRecognizer(vosk_model, endpoint)
+    if backend == "text":
+        return None
+    raise SpeechError(f"speech.backend: unknown {backend!r}; one of {', '.join(BACKENDS)}")
+
+
+def read_pcm(path: str | Path) -> bytes:
+    """A WAV (any rate, mono or stereo, 16-bit) or a headerless .raw (16 kHz mono 16-bit LE)
+    -> 16 kHz mono 16-bit PCM bytes."""
+    path = Path(path)
+    if not path.is_file():
+        raise SpeechError(f"{path}: no such audio file")
+    if path.suffix.lower() == ".raw":
+        return path.read_bytes()
+    try:
+        with wave.open(str(path), "rb") as w:
+            rate, channels, width = w.getframerate(), w.getnchannels(), w.getsampwidth()
+            frames = w.readframes(w.getnframes())
+    except (wave.Error, EOFError) as exc:
+        raise SpeechError(f"{path}: not a readable WAV file ({exc})") from None
+    if width != 2:
+        raise SpeechError(f"{path}: {8 * width}-bit samples; 16-bit PCM is needed")
+    x = np.frombuffer(frames, dtype="<i2").reshape(-1, channels).mean(axis=1)
+    if rate != SAMPLE_RATE_HZ:
+        from math import gcd
+
+        from scipy.signal import resample_poly
+
+        g = gcd(rate, SAMPLE_RATE_HZ)
+        x = resample_poly(x, SAMPLE_RATE_HZ // g, rate // g)
+    return np.clip(np.round(x), -32768, 32767).astype("<i2").tobytes()
+
+
+def recognize_pcm(recognizer: Recognizer, pcm: bytes, chunk_s: float = 0.1) -> list[Utterance]:
+    """Stream PCM through a recogniser in chunks the size a microphone callback delivers."""
+    step = int(chunk_s * SAMPLE_RATE_HZ) * 2
+    recognizer.reset()
+    out = []
+    for k in range(0, len(pcm), step):
+        out.extend(recognizer.accept(pcm[k:k + step]))
+    out.extend(recognizer.finish())
+    return out
+
+
+def word_error_rate(reference: str, hypothesis: str) -> tuple[float, int, int]:
+    """(WER, edit distance, reference length) over lower-cased words (Levenshtein)."""
+    ref, hyp = reference.lower().split(), hypothesis.lower().split()
+    d = np.arange(len(hyp) + 1)
+    for i, r in enumerate(ref, start=1):
+        prev, d[0] = d[0], i
+        for j, h in enumerate(hyp, start=1):
+            cur = min(d[j] + 1, d[j - 1] + 1, prev + (r != h))
+            prev, d[j] = d[j], cur
+    dist = int(d[len(hyp)])
+    return (dist / len(ref) if ref else float(len(hyp) > 0)), dist, len(ref)
