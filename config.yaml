@@ -94,6 +94,7 @@ camera:                       # speaker detection (thesis 5.3.4)
   source: "0"                 # camera index, device path, or a video/image file
   width_px: 640
   height_px: 480
+  fps: 30.0                   # frames analysed per second (video files are paced to it)
   focal_px: 600.0             # pinhole focal length; principal point at the image centre
   position_m: [0.0, 1.15, 0.12]   # camera in the robot frame (x left, y up, z forward)
   yaw_rad: 0.0
@@ -102,10 +103,13 @@ camera:                       # speaker detection (thesis 5.3.4)
   scale_factor: 1.15          # Haar cascade pyramid step
   min_neighbors: 5
   min_face_px: 40
-  detect_width_px: 320        # frames are downscaled to this width for detection
+  detect_width_px: 400        # frames are downscaled to this width for detection: faces from
+                              # about 60 px of a 640 px frame (1.5 m) up; raise it for farther people
+  equalize: none              # none | global | clahe: contrast before the cascade (global
+                              # equalisation made detection depend on how much background shows)
   tape_hsv:                   # microphone tape colours, OpenCV HSV (hue 0-179): lo..hi
-    yellow: [20, 100, 100, 35, 255, 255]
-    blue: [100, 120, 70, 125, 255, 255]
+    yellow: [24, 120, 150, 35, 255, 255]
+    blue: [100, 150, 80, 125, 255, 255]
   min_tape_px: 150            # smaller colour blobs are not microphones
   track_max_jump_m: 0.5       # a face further than this from a track starts a new person
   retry_s: 2.0                # a camera that fails is reopened after this long

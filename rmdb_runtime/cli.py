@@ -251,6 +251,9 @@ def cmd_bench(args) -> int:
     elif args.bench_cmd == "transitions":
         from .bench.transitions_bench import run as bench
         result = bench(trials=args.trials, seed=args.seed, ompl=not args.no_ompl, config_path=args.config)
+    elif args.bench_cmd == "camera":
+        from .bench.camera_bench import run as bench
+        result = bench(seconds=args.seconds, config_path=args.config, photo=args.photo)
     elif args.bench_cmd == "speech":
         from .sensors.commands import bench_speech
         result = bench_speech(args.data, args.backend)
@@ -451,6 +454,10 @@ def build_parser() -> argparse.ArgumentParser:
     bt.add_argument("--seed", type=int, default=0)
     bt.add_argument("--no-ompl", action="store_true", help="skip the OMPL RRTConnect comparison")
     bt.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    bc = bsub.add_parser("camera", help="speaker detection fps with executor lateness")
+    bc.add_argument("--seconds", type=float, default=10.0)
+    bc.add_argument("--photo", help="face photo the test video is made from (default: the shared astronaut)")
+    bc.add_argument("--json", nargs="?", const="-", metavar="OUT")
     bs = bsub.add_parser("speech", help="word error rate on clips with transcripts")
     bs.add_argument("--data", default=str(Path(os.environ.get(
         "RMDB_SHARED_DATA", Path(__file__).resolve().parents[1].parent / "shared" / "data")) / "speech"),

@@ -143,6 +143,7 @@ CAMERA_SCHEMA = {
     "source": (str, "0", None),               # device index, device path or video/image file
     "width_px": (int, 640, _positive),
     "height_px": (int, 480, _positive),
+    "fps": (float, 30.0, _positive),          # frames analysed per second (a file is paced to it)
     "focal_px": (float, 600.0, _positive),    # pinhole intrinsics; principal point at the centre
     "position_m": (list, [0.0, 1.15, 0.12], _vec_check(3)),   # camera in the robot frame
     "yaw_rad": (float, 0.0, None),
@@ -151,8 +152,9 @@ CAMERA_SCHEMA = {
     "scale_factor": (float, 1.15, lambda v: None if v > 1 else "must be above 1"),
     "min_neighbors": (int, 5, _positive),
     "min_face_px": (int, 40, _positive),
-    "detect_width_px": (int, 320, _positive), # frames are downscaled to this for detection
-    "tape_hsv": (dict, {"yellow": [20, 100, 100, 35, 255, 255], "blue": [100, 120, 70, 125, 255, 255]},
+    "detect_width_px": (int, 400, _positive), # frames are downscaled to this for detection
+    "equalize": (str, "none", lambda v: None if v in ("none", "global", "clahe") else "must be none, global or clahe"),
+    "tape_hsv": (dict, {"yellow": [24, 120, 150, 35, 255, 255], "blue": [100, 150, 80, 125, 255, 255]},
                  _hsv_ranges_check),
     "min_tape_px": (int, 150, _positive),
     "track_max_jump_m": (float, 0.5, _positive),
@@ -206,6 +208,7 @@ class CameraConfig:
     source: str = "0"
     width_px: int = 640
     height_px: int = 480
+    fps: float = 30.0
     focal_px: float = 600.0
     position_m: list = field(default_factory=lambda: [0.0, 1.15, 0.12])
     yaw_rad: float = 0.0
@@ -214,9 +217,10 @@ class CameraConfig:
     scale_factor: float = 1.15
     min_neighbors: int = 5
     min_face_px: int = 40
-    detect_width_px: int = 320
-    tape_hsv: dict = field(default_factory=lambda: {"yellow": [20, 100, 100, 35, 255, 255],
-                                                    "blue": [100, 120, 70, 125, 255, 255]})
+    detect_width_px: int = 400
+    equalize: str = "none"
+    tape_hsv: dict = field(default_factory=lambda: {"yellow": [24, 120, 150, 35, 255, 255],
+                                                    "blue": [100, 150, 80, 125, 255, 255]})
     min_tape_px: int = 150
     track_max_jump_m: float = 0.5
     retry_s: float = 2.0

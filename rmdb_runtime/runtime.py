@@ -17,6 +17,8 @@ import signal
 import sys
 import time
 
+import numpy as np
+
 from drivers import make_driver
 
 from .clock import VirtualClock, make_clock
@@ -37,6 +39,7 @@ from .selector import Event, InteractionLog, Selector
 log = logging.getLogger("rmdb.runtime")
 
 SNAPSHOT_INTERVAL_S = 5.0
+PEOPLE_MOVE_M = 0.1   # a tracked person moving further than this is republished
 # worker threads (gesture synthesis, the planner pool's plumbing) hand the GIL back to the
 # ticking loop within this long, instead of CPython's default 5 ms
 GIL_SWITCH_INTERVAL_S = 0.0002
@@ -84,6 +87,7 @@ class Runtime:
         self.people: dict[str, Person] = {}
         self.current_speaker: str | None = None   # id of whoever the camera sees speaking
         self.listener = None
+        self.camera = None
         self.events: asyncio.Queue = asyncio.Queue()
         self.last_event_s = self.clock.now()
         self.restarts: dict[str, int] = {}
@@ -131,6 +135,8 @@ class Runtime:
                          tg.create_task(self._supervise("kv-snapshot", self._snapshot_loop), name="kv")]
                 if isinstance(self.clock, VirtualClock):
                     tasks.append(tg.create_task(self.clock.run(speed=self.clock_speed), name="virtual-clock"))
+                if self.config.camera.backend == "opencv":
+                    tasks.append(tg.create_task(self._supervise("camera", self._camera_loop), name="camera"))
                 if self.config.speech.backend != "text":
                     tasks.append(tg.create_task(self._supervise("speech", self._speech_loop), name="speech"))
                 log.info("ready: driver %s, %d gestures, control socket %s",
@@ -190,6 +196,34 @@ class Runtime:
         log.info("listening: %s on %s", sc.backend, sc.device or "the default microphone")
         await self.listener.run()
         log.info("speech source ended (%d utterances)", self.listener.utterances)
+
+    async def _camera_loop(self) -> None:
+        """Camera -> speaker detector thread -> people, speaker, arrivals (camera.backend opencv)."""
+        from .sensors.camera import CameraWatcher
+
+        self.camera = CameraWatcher(self.config.camera, self._on_detection)
+        log.info("camera: %s", self.config.camera.source)
+        await self.camera.run()
+
+    def _on_detection(self, det) -> None:
+        """Tracked faces become people (stable ids); a new id is an arrival; the face at a
+        microphone is the speaker. The KV store hears of changes, not of every frame."""
+        seen = {t.id: Person(t.id, tuple(float(c) for c in t.position_m)) for t in det.people}
+        camera_ids = {pid for pid in self.people if pid.startswith("person")}
+        gone = camera_ids - set(seen)
+        new = [p for pid, p in seen.items() if pid not in self.people]
+        moved = any(np.linalg.norm(np.subtract(p.position_m, self.people[pid].position_m)) > PEOPLE_MOVE_M
+                    for pid, p in seen.items() if pid in self.people)
+        for pid in gone:
+            self.people.pop(pid, None)
+        self.people.update(seen)
+        speaker_changed = det.speaker != self.current_speaker
+        self.current_speaker = det.speaker
+        for person in new:
+            self.submit(Event("arrival", self.clock.now(), people=tuple(self.people.values()),
+                              newcomer=person, speaker=person))
+        if new or gone or moved or speaker_changed:
+            asyncio.ensure_future(self._publish_people())
 
     def _on_utterance(self, utt, stream_t0: float) -> None:
         """A recognised utterance becomes an event dated at its end-of-utterance mark."""
@@ -274,6 +308,13 @@ class Runtime:
             "control": {"requests": self.control.requests, "errors": self.control.errors},
             "rss_mb": _rss_mb(),
             "clock": "virtual" if isinstance(self.clock, VirtualClock) else "real",
+            "sensors": {
+                "camera": self.camera.status() if self.camera else {"backend": self.config.camera.backend},
+                "speech": ({"backend": self.config.speech.backend, "utterances": self.listener.utterances,
+                            "dropped_blocks": self.listener.dropped_blocks} if self.listener
+                           else {"backend": self.config.speech.backend}),
+                "people": len(self.people), "speaker": self.current_speaker,
+            },
         }
 
     async def _gestures(self, args: dict) -> dict:
@@ -346,6 +387,7 @@ class Runtime:
         try:
             await self.kv.set_json("people", [{"id": p.id, "position_m": list(p.position_m)}
                                              for p in self.people.values()])
+            await self.kv.set("speaker", self.current_speaker or "")
         except KVError as exc:
             log.error("people not published: %s", exc)
 

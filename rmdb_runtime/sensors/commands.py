@@ -75,3 +75,28 @@ def bench_speech(data: str, backend: str = "pocketsphinx", vosk_model: str | Non
     return {"backend": backend, "clips": clips, "wer": edits / words if words else None,
             "reference_words": words, "audio_s": audio_total,
             "real_time_factor": wall_total / audio_total if audio_total else None}
+
+
+def sense_faces(source: str, camera_cfg) -> dict:
+    """One detection on an image file, or on one frame of a camera / video."""
+    import cv2
+
+    from .camera import open_capture
+    from .faces import CameraError, SpeakerDetector
+
+    if not source.isdigit() and not Path(source).exists():
+        raise RmdbError(f"{source}: no such image, video or camera")
+    frame = cv2.imread(source) if not source.isdigit() else None
+    if frame is None:
+        try:
+            cap = open_capture(source, camera_cfg.width_px, camera_cfg.height_px)
+        except CameraError:
+            raise RmdbError(f"{source}: neither a readable image nor a camera/video OpenCV can open") from None
+        ok, frame = cap.read()
+        cap.release()
+        if not ok or frame is None:
+            raise RmdbError(f"{source}: opened, but delivered no frame")
+    result = SpeakerDetector(camera_cfg).detect(frame, 0.0).as_dict()
+    result["source"] = source
+    result["frame_px"] = [int(frame.shape[1]), int(frame.shape[0])]
+    return result
