@@ -89,6 +89,13 @@ speech:                       # speech recognition (thesis 5.3.5)
   vad_mode: 1                 # 0 lenient .. 3 aggressive
   names: []                   # words the keyword scorer treats as names (score 100)
 
+tts:                          # speech output (thesis 5.3.4)
+  backend: silent             # silent (timing only) | espeak (espeak-ng)
+  voice: en                   # espeak-ng voice
+  output: wav                 # sounddevice (a sound card) | wav (files in wav_dir) | none
+  wav_dir: ~/.cache/rmdb/speech
+  words_per_s: 2.5            # the silent voice's pace
+
 camera:                       # speaker detection (thesis 5.3.4)
   backend: none               # none (people via `rmdb person`) | opencv
   source: "0"                 # camera index, device path, or a video/image file

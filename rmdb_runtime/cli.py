@@ -175,6 +175,14 @@ def cmd_rules(args) -> int:
     return EXIT_FAILED if rs.errors else 0
 
 
+def cmd_say(args) -> int:
+    reply = _call(args, "say", {"sentence": args.sentence, "emotion": args.emotion})
+    if reply.get("errors"):
+        raise RmdbError(f"speech failed: {'; '.join(reply['errors'])}")
+    print(f"speaking ({args.emotion.lower()})")
+    return 0
+
+
 def cmd_stop(args) -> int:
     _call(args, "stop")
     print("holding")
@@ -371,6 +379,12 @@ def build_parser() -> argparse.ArgumentParser:
     rc_.add_argument("directory", nargs="?")
     rc_.add_argument("--json", nargs="?", const="-", metavar="OUT")
     ru.set_defaults(func=cmd_rules)
+
+    sy = sub.add_parser("say", help="speak a sentence now (interrupts current speech)")
+    sy.add_argument("sentence")
+    sy.add_argument("--emotion", default="NORMAL", type=str.upper,
+                    choices=["NORMAL", "SAD", "ANGRY", "JOYFUL", "HAPPY"])
+    sy.set_defaults(func=cmd_say)
 
     s = sub.add_parser("stop", help="immediate safe hold")
     s.set_defaults(func=cmd_stop)

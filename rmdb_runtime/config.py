@@ -138,6 +138,14 @@ SPEECH_SCHEMA = {
     "vad_mode": (int, 1, lambda v: None if 0 <= v <= 3 else "must be 0-3"),
     "names": (list, [], None),                # words scored as names (Table 5.1: 100)
 }
+TTS_SCHEMA = {
+    "backend": (str, "silent", lambda v: None if v in ("silent", "espeak") else "must be 'silent' or 'espeak'"),
+    "voice": (str, "en", None),              # espeak-ng voice
+    "output": (str, "wav", lambda v: None if v in ("sounddevice", "wav", "none")
+               else "must be 'sounddevice', 'wav' or 'none'"),
+    "wav_dir": (str, "~/.cache/rmdb/speech", None),   # output wav: each sentence as a WAV file
+    "words_per_s": (float, 2.5, _positive),   # the silent voice's pace
+}
 CAMERA_SCHEMA = {
     "backend": (str, "none", lambda v: None if v in ("none", "opencv") else "must be 'none' or 'opencv'"),
     "source": (str, "0", None),               # device index, device path or video/image file
@@ -203,6 +211,15 @@ class SpeechConfig:
 
 
 @dataclass
+class TTSConfig:
+    backend: str = "silent"
+    voice: str = "en"
+    output: str = "wav"
+    wav_dir: str | None = "~/.cache/rmdb/speech"
+    words_per_s: float = 2.5
+
+
+@dataclass
 class CameraConfig:
     backend: str = "none"
     source: str = "0"
@@ -248,6 +265,7 @@ class Config:
     interactions_path: Path | None = None
     transition: "TransitionConfig | None" = None
     speech: SpeechConfig = field(default_factory=SpeechConfig)
+    tts: TTSConfig = field(default_factory=TTSConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     raw: dict = field(default_factory=dict, repr=False)
 
@@ -360,7 +378,7 @@ def load_config(path: str | os.PathLike | None = None, driver: str | None = None
         raise ConfigError(f"{path}: expected a mapping at the top level")
     v = _Validator(path, text)
     known = {"robot", "clock", "executor", "driver", "control", "gestures", "logging", "kv", "rules",
-             "transition", "speech", "camera"}
+             "transition", "speech", "camera", "tts"}
     for k in doc:
         if k not in known:
             raise v.error((str(k),), f"unknown section (known: {', '.join(sorted(known))})")
@@ -412,6 +430,9 @@ def load_config(path: str | os.PathLike | None = None, driver: str | None = None
     if speech["vosk_model"]:
         speech["vosk_model"] = str(_resolve(base, speech["vosk_model"]))
     camera = v.section(doc, ("camera",), CAMERA_SCHEMA)
+    tts = v.section(doc, ("tts",), TTS_SCHEMA)
+    if tts["wav_dir"]:
+        tts["wav_dir"] = str(_resolve(base, tts["wav_dir"]))
 
     return Config(
         path=path,
@@ -429,5 +450,6 @@ def load_config(path: str | os.PathLike | None = None, driver: str | None = None
         transition=transition,
         speech=SpeechConfig(**speech),
         camera=CameraConfig(**camera),
+        tts=TTSConfig(**tts),
         raw=doc,
     )

@@ -1,15 +1,27 @@
 """Dialogue output: speech and the face that goes with it (thesis 5.3.4).
 
-`SilentSpeech` is the mock TTS for laptops and tests: it speaks nothing but keeps the timing
-a voice would have (words per second from config), so response times and interruptions are
-measured the same way. Real TTS backends (espeak-ng) plug in behind the same three calls.
-Emotions set face setpoints (eyebrow, eyelid, cheek; Fig. 5.3) played on the face layer.
+Backends share one protocol: `prepare(sentence, emotion)` synthesises (off the loop) and
+returns the clip's duration and mouth envelope; `start(prepared)` starts it and returns the
+clock time it started; `speaking()`; `cancel()` cuts it at once (barge-in, 6.1).
+  SilentSpeech  the mock for laptops and tests: no sound, a voice's timing (words per second)
+                and a syllable-rate mouth, so response times and interruptions measure alike
+  EspeakSpeech  espeak-ng synthesised to memory, played through sounddevice, or written as
+                WAV files in mock mode (`tts.output: wav`)
+Emotions set the voice (speed, pitch, volume, pauses) and face setpoints (eyebrows, eyelids,
+cheeks; Fig. 5.3) played on the face layer together with the mouth, which follows the
+speech envelope.
 """
 
 from __future__ import annotations
 
 import asyncio
+import io
+import itertools
 import logging
+import shutil
+import wave
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -28,35 +40,113 @@ FACE_OFFSETS = {
 }
 
 
-def face_trajectory(robot, emotion: Emotion, rate_hz: float, approach_s: float = 0.4) -> Trajectory:
-    names = ["brow_l", "brow_r", "upper_lid_l", "upper_lid_r", "lower_lid_l", "lower_lid_r",
-             "cheek_l", "cheek_r", "mouth_corner"]
-    ch = robot.indices(names)
-    target = robot.neutral[ch] + np.array([FACE_OFFSETS[emotion].get(n, 0.0) for n in names])
+FACE_CHANNELS = ["brow_l", "brow_r", "upper_lid_l", "upper_lid_r", "lower_lid_l", "lower_lid_r",
+                 "cheek_l", "cheek_r", "mouth_corner"]
+MOUTH_CHANNEL = "mouth_open"
+
+
+@dataclass(frozen=True)
+class Voice:
+    """espeak-ng voice settings of an emotion: words per minute, pitch 0-99, amplitude 0-200,
+    extra pause between words in 10 ms units."""
+
+    wpm: int
+    pitch: int
+    amplitude: int
+    word_gap_10ms: int
+
+
+VOICES = {   # after 5.3.4: sad speaks slower, lower, softer, with pauses; joyful faster and higher
+    Emotion.NORMAL: Voice(wpm=165, pitch=50, amplitude=100, word_gap_10ms=0),
+    Emotion.SAD: Voice(wpm=130, pitch=35, amplitude=80, word_gap_10ms=4),
+    Emotion.JOYFUL: Voice(wpm=185, pitch=68, amplitude=120, word_gap_10ms=0),
+}
+
+
+def face_trajectory(robot, emotion: Emotion, rate_hz: float, approach_s: float = 0.4,
+                    mouth: np.ndarray | None = None, current: np.ndarray | None = None) -> Trajectory:
+    """The emotion's face (Fig. 5.3), held; with `mouth` (0-1 per frame) the mouth opens with
+    the speech envelope from the first frame on, while the face eases from `current` (the
+    commanded 42-vector) to its targets over `approach_s`."""
+    ch = robot.indices(FACE_CHANNELS)
+    target = robot.neutral[ch] + np.array([FACE_OFFSETS[emotion].get(n, 0.0) for n in FACE_CHANNELS])
     target = np.clip(target, robot.lower[ch], robot.upper[ch])
-    return Trajectory(f"FACE_{emotion.value}", ch, target[None], rate_hz, hold_end=True,
-                      approach_s=approach_s)
+    if mouth is None:
+        return Trajectory(f"FACE_{emotion.value}", ch, target[None], rate_hz, hold_end=True,
+                          approach_s=approach_s)
+    from .motion.blend import min_jerk
+
+    m = robot.index(MOUTH_CHANNEL)
+    n = max(len(mouth) + 1, int(round(approach_s * rate_hz)) + 1)
+    start = current[ch] if current is not None else target
+    s_ = min_jerk(np.clip(np.arange(n) / max(1.0, approach_s * rate_hz), 0.0, 1.0))[:, None]
+    face = start + s_ * (target - start)
+    lo, hi = robot.lower[m], robot.upper[m]
+    mouth_path = np.zeros(n)
+    mouth_path[:len(mouth)] = lo + np.clip(mouth, 0.0, 1.0) * (hi - lo)
+    return Trajectory(f"FACE_{emotion.value}_SPEAKING", np.append(ch, m),
+                      np.column_stack([face, mouth_path]), rate_hz, hold_end=True)
+
+
+def mouth_envelope(samples: np.ndarray, audio_rate_hz: float, frame_rate_hz: float,
+                   open_at: float = 0.6) -> np.ndarray:
+    """RMS of the speech per executor frame, scaled so loud vowels open the mouth fully
+    (`open_at` of the clip's 95th-percentile RMS) and silence closes it."""
+    hop = audio_rate_hz / frame_rate_hz
+    n = int(np.ceil(len(samples) / hop))
+    x = samples.astype(np.float64)
+    rms = np.array([np.sqrt(np.mean(x[int(k * hop):int((k + 1) * hop)] ** 2) if int((k + 1) * hop) > int(k * hop) else 0.0)
+                    for k in range(n)])
+    ref = np.percentile(rms, 95) if n else 1.0
+    if ref <= 0:
+        return np.zeros(n)
+    env = np.clip(rms / (open_at * ref), 0.0, 1.0)
+    env[rms < 0.05 * ref] = 0.0
+    return env
+
+
+@dataclass
+class PreparedSpeech:
+    sentence: str
+    emotion: Emotion
+    duration_s: float
+    mouth: np.ndarray            # 0-1 per executor frame
+    samples: np.ndarray | None = None
+    audio_rate_hz: int = 0
 
 
 class SilentSpeech:
-    """Mock TTS: no sound, real timing. say() returns the clock time speech started."""
+    """Mock TTS: no sound, real timing. start() returns the clock time speech started."""
 
-    def __init__(self, clock, words_per_s: float = 2.5):
+    SYLLABLES_PER_WORD = 1.5
+
+    def __init__(self, clock, words_per_s: float = 2.5, rate_hz: float = 30.0):
         self.clock = clock
         self.words_per_s = words_per_s
+        self.rate_hz = rate_hz
         self._task: asyncio.Task | None = None
         self.spoken: list[tuple[float, str, str]] = []  # (start_s, emotion, sentence)
 
     def duration_s(self, sentence: str) -> float:
         return len(sentence.split()) / self.words_per_s
 
-    async def say(self, sentence: str, emotion: Emotion) -> float:
+    async def prepare(self, sentence: str, emotion: Emotion) -> PreparedSpeech:
+        d = self.duration_s(sentence)
+        t = np.arange(int(round(d * self.rate_hz))) / self.rate_hz
+        syllable_hz = self.words_per_s * self.SYLLABLES_PER_WORD
+        mouth = 0.5 - 0.5 * np.cos(2 * np.pi * syllable_hz * t)      # opens once per syllable
+        return PreparedSpeech(sentence, emotion, d, mouth)
+
+    def start(self, prepared: PreparedSpeech) -> float:
         self.cancel()
         start = self.clock.now()
-        self.spoken.append((start, emotion.value, sentence))
-        log.info("says (%s): %s", emotion.value, sentence)
-        self._task = asyncio.ensure_future(self.clock.sleep(self.duration_s(sentence)))
+        self.spoken.append((start, prepared.emotion.value, prepared.sentence))
+        log.info("says (%s): %s", prepared.emotion.value, prepared.sentence)
+        self._task = asyncio.ensure_future(self.clock.sleep(prepared.duration_s))
         return start
+
+    async def say(self, sentence: str, emotion: Emotion) -> float:
+        return self.start(await self.prepare(sentence, emotion))
 
     def speaking(self) -> bool:
         return self._task is not None and not self._task.done()
@@ -65,3 +155,98 @@ class SilentSpeech:
         """Cut the current sentence (an interruption); the next one starts at once."""
         if self._task is not None and not self._task.done():
             self._task.cancel()
+        self._task = None
+
+
+class EspeakSpeech(SilentSpeech):
+    """espeak-ng, synthesised to memory (`--stdout`) in a subprocess off the loop.
+
+    output: `sounddevice` plays through the default output device; `wav` writes each clip to
+    `wav_dir` (atomically) and keeps its timing, for mock mode on machines without a sound
+    card; `none` keeps only the timing."""
+
+    def __init__(self, clock, voice: str = "en", output: str = "wav", wav_dir: str | Path | None = None,
+                 rate_hz: float = 30.0, executable: str = "espeak-ng"):
+        super().__init__(clock, rate_hz=rate_hz)
+        exe = shutil.which(executable)
+        if exe is None:
+            from .errors import RmdbError
+
+            raise RmdbError(f"tts.backend espeak: {executable} is not installed (apt-get install espeak-ng)")
+        self.exe, self.voice, self.output = exe, voice, output
+        self.wav_dir = Path(wav_dir).expanduser() if wav_dir else None
+        self._counter = itertools.count(1)
+        self._sd = None
+        if output == "sounddevice":
+            import sounddevice as sd
+
+            self._sd = sd
+
+    async def synthesize(self, sentence: str, emotion: Emotion) -> tuple[np.ndarray, int]:
+        v = VOICES[emotion]
+        proc = await asyncio.create_subprocess_exec(
+            self.exe, "--stdout", "-v", self.voice, "-s", str(v.wpm), "-p", str(v.pitch),
+            "-a", str(v.amplitude), "-g", str(v.word_gap_10ms), "--", sentence,
+            stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE)
+        out, err = await proc.communicate()
+        if proc.returncode != 0 or len(out) < 44:
+            from .errors import RmdbError
+
+            raise RmdbError(f"espeak-ng failed ({proc.returncode}): {err.decode(errors='replace').strip()}")
+        return _wav_samples(out)
+
+    async def prepare(self, sentence: str, emotion: Emotion) -> PreparedSpeech:
+        samples, rate = await self.synthesize(sentence, emotion)
+        mouth = mouth_envelope(samples, rate, self.rate_hz)
+        return PreparedSpeech(sentence, emotion, len(samples) / rate, mouth, samples, rate)
+
+    def start(self, prepared: PreparedSpeech) -> float:
+        start = super().start(prepared)
+        if self._sd is not None and prepared.samples is not None:
+            self._sd.play(prepared.samples, prepared.audio_rate_hz)
+        elif self.output == "wav" and self.wav_dir is not None and prepared.samples is not None:
+            self._write_wav(prepared)
+        return start
+
+    def cancel(self) -> None:
+        was = self.speaking()
+        super().cancel()
+        if was and self._sd is not None:
+            self._sd.stop()
+
+    def _write_wav(self, prepared: PreparedSpeech) -> None:
+        from .atomic import atomic_open
+
+        path = self.wav_dir / f"speech-{next(self._counter):05d}.wav"
+        buf = io.BytesIO()
+        with wave.open(buf, "wb") as w:
+            w.setnchannels(1)
+            w.setsampwidth(2)
+            w.setframerate(prepared.audio_rate_hz)
+            w.writeframes(prepared.samples.astype("<i2").tobytes())
+        with atomic_open(path, "wb") as fh:
+            fh.write(buf.getvalue())
+
+
+def _wav_samples(data: bytes) -> tuple[np.ndarray, int]:
+    """espeak-ng's --stdout WAV has a streaming header (length 0x7fffffff): read the format
+    from the header and take every byte after the data chunk's header."""
+    if data[:4] != b"RIFF" or data[8:12] != b"WAVE":
+        raise ValueError("not a WAV stream")
+    pos, rate = 12, 22050
+    while pos + 8 <= len(data):
+        cid, size = data[pos:pos + 4], int.from_bytes(data[pos + 4:pos + 8], "little")
+        if cid == b"fmt ":
+            rate = int.from_bytes(data[pos + 12:pos + 16], "little")
+        if cid == b"data":
+            body = data[pos + 8:]
+            return np.frombuffer(body[:len(body) // 2 * 2], dtype="<i2").copy(), rate
+        pos += 8 + size
+    raise ValueError("WAV stream without a data chunk")
+
+
+def make_speech(cfg, clock, rate_hz: float):
+    """The TTS backend named by `tts.backend`."""
+    if cfg.backend == "espeak":
+        return EspeakSpeech(clock, cfg.voice, cfg.output, cfg.wav_dir, rate_hz)
+    return SilentSpeech(clock, cfg.words_per_s, rate_hz)

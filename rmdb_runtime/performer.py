@@ -103,13 +103,22 @@ class Performer:
                 perf.errors.append(f"{g.name}: {exc}")
                 log.error("interaction gesture %s skipped: %s", g.name, exc)
         perf.gestures = [{"name": n, "layer": layer, "params": dict(params)} for n, layer, params in plans]
-        face = face_trajectory(self.executor.robot, Emotion(interaction.emotion),
-                               self.executor.config.rate_hz)
-        self.executor.play(face, "face")
         started = asyncio.get_running_loop().create_future()
         self._current = asyncio.ensure_future(self._run(plans, perf, started))
-        if interaction.sentence:
-            perf.speech_start_s = await self.speech.say(interaction.sentence, Emotion(interaction.emotion))
+        emotion = Emotion(interaction.emotion)
+        prepared = None
+        if interaction.sentence:   # synthesised while the first gesture is being synthesised
+            try:
+                prepared = await self.speech.prepare(interaction.sentence, emotion)
+            except Exception as exc:  # noqa: BLE001 - a voice that fails must not stop the motion
+                perf.errors.append(f"speech: {exc}")
+                log.error("speech failed: %s", exc)
+        face = face_trajectory(self.executor.robot, emotion, self.executor.config.rate_hz,
+                               mouth=prepared.mouth if prepared is not None else None,
+                               current=self.executor.position)
+        self.executor.play(face, "face")
+        if prepared is not None:
+            perf.speech_start_s = self.speech.start(prepared)
         await asyncio.shield(started)
         return perf
 

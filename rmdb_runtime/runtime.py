@@ -24,7 +24,7 @@ from drivers import make_driver
 from .clock import VirtualClock, make_clock
 from .config import Config
 from .control import ControlServer, RequestError
-from .dialogue import SilentSpeech
+from .dialogue import make_speech
 from .executor import Executor
 from .gesture_library import GestureLibrary
 from .keywords import extract_keywords
@@ -77,7 +77,7 @@ class Runtime:
         self.executor = Executor(self.robot, self.driver, self.clock, config.executor, planner, remote)
         self.library = GestureLibrary(self.robot, config.gestures_directory, config.executor.rate_hz)
         self.ruleset = RuleSet(config.rules.directory)
-        self.speech = SilentSpeech(self.clock)
+        self.speech = make_speech(config.tts, self.clock, config.executor.rate_hz)
         self.performer = Performer(self.executor, self.library, self.speech, self.clock,
                                    parametric=config.rules.parametric,
                                    interruptible=config.executor.interruptible)
@@ -100,6 +100,7 @@ class Runtime:
             "shutdown": self._shutdown_cmd,
             "hear": self._hear,
             "person": self._person,
+            "say": self._say,
             "rules": self._rules_status,
         }, config.control.max_line_bytes)
         self.clock_speed = 1.0  # virtual clock only: how much faster than real time
@@ -364,6 +365,20 @@ class Runtime:
         reply = asyncio.get_running_loop().create_future()
         self.submit(event, reply)
         return await reply if args.get("wait", True) else {"queued": True}
+
+    async def _say(self, args: dict) -> dict:
+        """{"sentence": str, "emotion": "NORMAL|SAD|ANGRY|JOYFUL|HAPPY"}: speak now, with the
+        emotion's face; interrupts whatever is being said (barge-in)."""
+        from .rules import Emotion, Interaction
+
+        sentence = args.get("sentence")
+        if not isinstance(sentence, str) or not sentence.strip():
+            raise RequestError("bad_params", "'sentence' must be a non-empty string")
+        name = str(args.get("emotion", "NORMAL")).upper()
+        if name not in Emotion.__members__:
+            raise RequestError("bad_params", f"'emotion' must be one of {', '.join(Emotion.__members__)}")
+        perf = await self.performer.perform(Interaction([], sentence, Emotion[name]), None)
+        return {"speech_start_s": perf.speech_start_s, "errors": perf.errors}
 
     async def _person(self, args: dict) -> dict:
         """{"id": str, "at": [x, y, z]} arrives or moves; {"id": str, "leave": true} leaves."""
