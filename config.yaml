@@ -89,6 +89,13 @@ speech:                       # speech recognition (thesis 5.3.5)
   vad_mode: 1                 # 0 lenient .. 3 aggressive
   names: []                   # words the keyword scorer treats as names (score 100)
 
+gaze:                         # the gaze layer (Table 3.2 #1, appendix B)
+  track_speaker: true         # follow whoever speaks; neck gestures (BOW, YES, NO) take over and hand back
+  update_s: 0.1
+  min_change_rad: 0.05        # target moves smaller than this are not chased
+  alpha: 0.5                  # eq. B.3: how much of a small gaze the eyes take
+  approach_s: 0.5             # min-jerk turn toward a new target
+
 tts:                          # speech output (thesis 5.3.4)
   backend: silent             # silent (timing only) | espeak (espeak-ng)
   voice: en                   # espeak-ng voice

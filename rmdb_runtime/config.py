@@ -106,6 +106,7 @@ RULES_SCHEMA = {
     "idle_s": (float, 8.0, _positive),
     "parametric": (bool, True, None),
     "language": (str, "en", None),
+    "stopwords_file": (str, None, None),      # function words of your own; default stopwords/<language>.txt
     "fallback_sentence": (str, "Can you say it one more time, please?", None),
     "robot_name": (str, "Actroid", None),
     "locations": (dict, {}, _locations_check),
@@ -137,6 +138,13 @@ SPEECH_SCHEMA = {
     "vad_ratio": (float, 0.9, lambda v: None if 0 < v < 1 else "must be within (0, 1)"),
     "vad_mode": (int, 1, lambda v: None if 0 <= v <= 3 else "must be 0-3"),
     "names": (list, [], None),                # words scored as names (Table 5.1: 100)
+}
+GAZE_SCHEMA = {
+    "track_speaker": (bool, True, None),      # the gaze layer follows whoever speaks
+    "update_s": (float, 0.1, _positive),
+    "min_change_rad": (float, 0.05, _positive),   # smaller target moves are not chased
+    "alpha": (float, 0.5, lambda v: None if 0 <= v <= 1 else "must be within [0, 1]"),  # eq. B.3
+    "approach_s": (float, 0.5, _positive),
 }
 TTS_SCHEMA = {
     "backend": (str, "silent", lambda v: None if v in ("silent", "espeak") else "must be 'silent' or 'espeak'"),
@@ -192,6 +200,7 @@ class RulesConfig:
     fallback_sentence: str = "Can you say it one more time, please?"
     robot_name: str = "Actroid"
     locations: dict = field(default_factory=dict)
+    stopwords_file: str | None = None
 
 
 @dataclass
@@ -208,6 +217,15 @@ class SpeechConfig:
     def backend_for_files(self) -> str:
         """What `rmdb sense speech` uses when the daemon's backend hears no audio."""
         return "pocketsphinx" if self.backend == "text" else self.backend
+
+
+@dataclass
+class GazeConfig:
+    track_speaker: bool = True
+    update_s: float = 0.1
+    min_change_rad: float = 0.05
+    alpha: float = 0.5
+    approach_s: float = 0.5
 
 
 @dataclass
@@ -266,6 +284,7 @@ class Config:
     transition: "TransitionConfig | None" = None
     speech: SpeechConfig = field(default_factory=SpeechConfig)
     tts: TTSConfig = field(default_factory=TTSConfig)
+    gaze: GazeConfig = field(default_factory=GazeConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     raw: dict = field(default_factory=dict, repr=False)
 
@@ -378,7 +397,7 @@ def load_config(path: str | os.PathLike | None = None, driver: str | None = None
         raise ConfigError(f"{path}: expected a mapping at the top level")
     v = _Validator(path, text)
     known = {"robot", "clock", "executor", "driver", "control", "gestures", "logging", "kv", "rules",
-             "transition", "speech", "camera", "tts"}
+             "transition", "speech", "camera", "tts", "gaze"}
     for k in doc:
         if k not in known:
             raise v.error((str(k),), f"unknown section (known: {', '.join(sorted(known))})")
@@ -426,11 +445,20 @@ def load_config(path: str | os.PathLike | None = None, driver: str | None = None
     rules = v.section(doc, ("rules",), RULES_SCHEMA)
     rules["directory"] = _resolve(base, rules["directory"])
     rules["locations"] = {k: tuple(float(c) for c in loc) for k, loc in rules["locations"].items()}
+    if rules["stopwords_file"]:
+        rules["stopwords_file"] = str(_resolve(base, rules["stopwords_file"]))
+    from .keywords import load_stop_words
+
+    try:
+        load_stop_words(rules["language"], rules["stopwords_file"])
+    except ConfigError as exc:
+        raise v.error(("rules", "language"), str(exc).split(": ", 1)[-1]) from None
     speech = v.section(doc, ("speech",), SPEECH_SCHEMA)
     if speech["vosk_model"]:
         speech["vosk_model"] = str(_resolve(base, speech["vosk_model"]))
     camera = v.section(doc, ("camera",), CAMERA_SCHEMA)
     tts = v.section(doc, ("tts",), TTS_SCHEMA)
+    gaze = v.section(doc, ("gaze",), GAZE_SCHEMA)
     if tts["wav_dir"]:
         tts["wav_dir"] = str(_resolve(base, tts["wav_dir"]))
 
@@ -451,5 +479,6 @@ def load_config(path: str | os.PathLike | None = None, driver: str | None = None
         speech=SpeechConfig(**speech),
         camera=CameraConfig(**camera),
         tts=TTSConfig(**tts),
+        gaze=GazeConfig(**gaze),
         raw=doc,
     )

@@ -40,6 +40,7 @@ log = logging.getLogger("rmdb.runtime")
 
 SNAPSHOT_INTERVAL_S = 5.0
 PEOPLE_MOVE_M = 0.1   # a tracked person moving further than this is republished
+GAZE_TRACK_NAME = "GAZE_TRACK"
 # worker threads (gesture synthesis, the planner pool's plumbing) hand the GIL back to the
 # ticking loop within this long, instead of CPython's default 5 ms
 GIL_SWITCH_INTERVAL_S = 0.0002
@@ -86,6 +87,7 @@ class Runtime:
         self.selector: Selector | None = None
         self.people: dict[str, Person] = {}
         self.current_speaker: str | None = None   # id of whoever the camera sees speaking
+        self.last_speaker: str | None = None      # id of whoever spoke last (utterance events)
         self.listener = None
         self.camera = None
         self.events: asyncio.Queue = asyncio.Queue()
@@ -136,6 +138,8 @@ class Runtime:
                          tg.create_task(self._supervise("kv-snapshot", self._snapshot_loop), name="kv")]
                 if isinstance(self.clock, VirtualClock):
                     tasks.append(tg.create_task(self.clock.run(speed=self.clock_speed), name="virtual-clock"))
+                if self.config.gaze.track_speaker:
+                    tasks.append(tg.create_task(self._supervise("gaze", self._gaze_loop), name="gaze"))
                 if self.config.camera.backend == "opencv":
                     tasks.append(tg.create_task(self._supervise("camera", self._camera_loop), name="camera"))
                 if self.config.speech.backend != "text":
@@ -185,6 +189,37 @@ class Runtime:
                 await asyncio.sleep(backoff)
                 backoff = min(backoff * 2.0, 5.0)
 
+    async def _gaze_loop(self) -> None:
+        """The gaze layer follows the speaker (appendix B): on a new speaker, or when ours is
+        the gaze playing and the speaker moved by more than min_change_rad. A rule's own GAZE
+        (idle looks, greetings) is left alone until the speaker changes. Gestures that use
+        the neck override it on the gesture layer and hand it back when they end."""
+        from .motion.gaze import eyes_of, gaze_angles, gaze_channel_values
+        from .motion.trajectory import Trajectory
+
+        gc = self.config.gaze
+        eyes = eyes_of(self.robot)
+        names = ["neck_yaw", "neck_pitch", "eye_yaw_l", "eye_yaw_r", "eye_pitch"]
+        channels = self.robot.indices(names)
+        last_id, last_angles = None, None
+        while True:
+            await self.clock.sleep(gc.update_s)
+            sid = self.current_speaker or self.last_speaker
+            person = self.people.get(sid) if sid else None
+            if person is None:
+                continue
+            g = gaze_angles(np.asarray(person.position_m), eyes, gc.alpha)
+            angles = np.array([g.gaze_yaw, g.gaze_pitch])
+            ours = self.executor.current()["layers"].get("gaze") == GAZE_TRACK_NAME
+            if sid == last_id and (not ours or np.abs(angles - last_angles).max() < gc.min_change_rad):
+                continue
+            values = gaze_channel_values(self.robot, g)
+            traj = Trajectory(GAZE_TRACK_NAME, channels, np.array([[values[n] for n in names]]),
+                              self.config.executor.rate_hz, hold_end=True, approach_s=gc.approach_s,
+                              params={"speaker": sid, "phi": g.gaze_yaw, "theta": g.gaze_pitch})
+            self.executor.play(traj, "gaze")
+            last_id, last_angles = sid, angles
+
     async def _speech_loop(self) -> None:
         """Microphone -> recogniser thread -> utterance events (speech.backend != text)."""
         from .sensors.listener import SpeechListener
@@ -233,7 +268,7 @@ class Runtime:
         log.info("heard %r (%.0f ms after its end)", utt.text, 1e3 * latency_s)
         event = Event("utterance", self.clock.now() - latency_s, sentence=utt.text,
                       keywords=extract_keywords(utt.text, self.config.rules.language, utt.confidences,
-                                                self.config.speech.names),
+                                                self.config.speech.names, self.config.rules.stopwords_file),
                       speaker=speaker, people=tuple(self.people.values()))
         self.submit(event)
 
@@ -279,6 +314,8 @@ class Runtime:
 
     def submit(self, event: Event, reply: asyncio.Future | None = None) -> None:
         self.last_event_s = self.clock.now()
+        if event.kind == "utterance" and event.speaker is not None:
+            self.last_speaker = event.speaker.id
         self.events.put_nowait((event, reply))
 
     def _on_signal(self, sig) -> None:
@@ -360,7 +397,9 @@ class Runtime:
         elif sid in self.people:
             speaker = self.people[sid]
         event = Event("utterance", self.clock.now(), sentence=sentence,
-                      keywords=extract_keywords(sentence, self.config.rules.language),
+                      keywords=extract_keywords(sentence, self.config.rules.language,
+                                                names=self.config.speech.names,
+                                                stopwords_file=self.config.rules.stopwords_file),
                       speaker=speaker, people=tuple(self.people.values()))
         reply = asyncio.get_running_loop().create_future()
         self.submit(event, reply)

@@ -119,3 +119,15 @@ def test_daemon_hears_an_utterance_from_its_audio_source_and_answers(shared_data
     r = records[0]
     # the event is dated at the end-of-utterance mark, before the rule was selected
     assert r["utterance_end_s"] <= r["selected_s"]
+
+
+def test_stop_words_come_from_a_per_language_file_and_a_missing_one_is_a_config_error(tmp_path):
+    from rmdb_runtime.errors import ConfigError
+
+    words = tmp_path / "xx.txt"
+    words.write_text("# a made-up language\nbla\nblu\n")
+    kw = extract_keywords("bla kondo blu", "xx", stopwords_file=str(words))
+    assert kw["kondo"] > kw["bla"] == kw["blu"]
+    cfg = write_config(tmp_path, **{"rules.language": "tlh"})
+    with pytest.raises(ConfigError, match=r"config.yaml:\d+: key 'rules.language'.*tlh.*stopwords"):
+        load_config(cfg)

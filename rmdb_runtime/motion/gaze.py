@@ -71,3 +71,37 @@ def gaze_angles(target_m, eyes: EyeGeometry, alpha: float = 0.5) -> GazeAngles:
     v_y = float(np.arctan2(dy, z_hat - eyes.eye_forward_m))
     h_y = float((1.0 - alpha * sharing_rate(v_y)) * v_y)
     return GazeAngles(v_x, h_x, e_l, e_r, v_y, h_y, v_y - h_y)
+
+
+GAZE_DISTANCE_M = 1.5    # where a (phi, theta) gaze converges when no point is given
+
+
+def direction_target(eyes: EyeGeometry, phi_rad: float, theta_rad: float,
+                     distance_m: float = GAZE_DISTANCE_M) -> np.ndarray:
+    """A point `distance_m` from the eyes in direction (phi yaw left-positive, theta pitch
+    up-positive): how a GAZE given as angles (Table 3.2 #1) gets a convergence distance."""
+    c = eyes.pivot_m + np.array([0.0, eyes.eye_height_m, eyes.eye_forward_m])
+    return c + distance_m * np.array([np.sin(phi_rad) * np.cos(theta_rad), np.sin(theta_rad),
+                                      np.cos(phi_rad) * np.cos(theta_rad)])
+
+
+_EYES_CACHE: dict = {}
+
+
+def eyes_of(robot) -> EyeGeometry:
+    key = id(robot)
+    if key not in _EYES_CACHE:
+        _EYES_CACHE[key] = EyeGeometry.from_description(robot)
+    return _EYES_CACHE[key]
+
+
+def gaze_channel_values(robot, g: GazeAngles) -> dict[str, float]:
+    """Appendix-B angles -> channel values (neck_pitch is positive downward on the robot),
+    each clipped to the channel's limits."""
+    values = {"neck_yaw": g.head_yaw, "neck_pitch": -g.head_pitch, "eye_yaw_l": g.eye_yaw_l,
+              "eye_yaw_r": g.eye_yaw_r, "eye_pitch": g.eye_pitch}
+    out = {}
+    for name, v in values.items():
+        ch = robot.channels[robot.index(name)]
+        out[name] = float(min(max(v, ch.lower), ch.upper))
+    return out

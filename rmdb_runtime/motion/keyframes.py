@@ -227,7 +227,19 @@ def _derive_breadth(p: dict, robot) -> dict:
     return {"d_roll": min(max(roll, ch.lower), ch.upper) - ch.neutral}
 
 
-DERIVATIONS = {"point_at": _derive_point_at, "breadth": _derive_breadth}
+def _derive_gaze(p: dict, robot) -> dict:
+    """GAZE (Table 3.2 #1: phi, theta): appendix B shares the gaze between head and eyes
+    (eq. B.1-B.3, alpha) and converges the eyes on a point GAZE_DISTANCE_M away (B.4-B.5).
+    Offsets are from each channel's neutral value, as every keyframe expression is."""
+    from .gaze import direction_target, eyes_of, gaze_angles, gaze_channel_values
+
+    eyes = eyes_of(robot)
+    target = direction_target(eyes, p.get("phi", 0.0), p.get("theta", 0.0))
+    values = gaze_channel_values(robot, gaze_angles(target, eyes, alpha=p.get("alpha", 0.5)))
+    return {f"g_{name}": v - robot.channels[robot.index(name)].neutral for name, v in values.items()}
+
+
+DERIVATIONS = {"point_at": _derive_point_at, "breadth": _derive_breadth, "gaze": _derive_gaze}
 
 
 def _evaluate(value, params, gesture, k, channel) -> float:

@@ -1,0 +1,51 @@
+"""The gaze layer follows the speaker, yields to neck gestures and takes the neck back."""
+
+import asyncio
+
+import numpy as np
+
+from rmdb_runtime.config import load_config
+from rmdb_runtime.runtime import Runtime
+
+from conftest import write_config
+
+
+def test_gaze_follows_the_speaker_yields_to_a_nod_and_turns_to_a_new_speaker(tmp_path):
+    cfg = write_config(tmp_path, clock="virtual")
+
+    async def main():
+        rt = Runtime(load_config(cfg))
+        rt.clock_speed = None
+        task = asyncio.create_task(rt.run())
+        while rt.control.server is None:
+            await asyncio.sleep(0.01)
+        yaw = rt.robot.index("neck_yaw")
+        pitch = rt.robot.index("neck_pitch")
+        await rt._person({"id": "amy", "at": [0.9, 1.2, 1.2]})      # to the robot's left
+        await rt._person({"id": "bob", "at": [-0.9, 1.2, 1.2]})     # to its right
+        await rt._hear({"sentence": "hello there", "speaker": "amy"})
+        await rt.clock.sleep(2.0)
+        left_yaw = rt.executor.position[yaw]
+        layers = rt.executor.current()["layers"]
+        # a nod uses the neck: it overrides the gaze's pitch while it plays
+        rt.executor.play(rt.library.synthesize("YES", {}), "gesture")
+        pitches = []
+        for _ in range(30):
+            await rt.clock.sleep(1 / 30)
+            pitches.append(rt.executor.position[pitch])
+        await rt.clock.sleep(3.0)
+        back = rt.executor.current()["layers"]
+        yaw_after_nod = rt.executor.position[yaw]
+        await rt._hear({"sentence": "and what about me", "speaker": "bob"})
+        await rt.clock.sleep(2.0)
+        right_yaw = rt.executor.position[yaw]
+        rt._shutdown.set()
+        assert await asyncio.wait_for(task, 60) == 0
+        return left_yaw, layers, pitches, back, yaw_after_nod, right_yaw
+
+    left_yaw, layers, pitches, back, yaw_after_nod, right_yaw = asyncio.run(main())
+    assert left_yaw > 0.4                       # turned toward amy, head carries most of it
+    assert np.ptp(pitches) > 0.1                # the nod moved the neck
+    assert back["gesture"] is None and back["gaze"] is not None
+    assert abs(yaw_after_nod - left_yaw) < 0.05  # and the gaze has the neck back
+    assert right_yaw < -0.4                     # a new speaker: the gaze turns to bob
