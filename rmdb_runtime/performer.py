@@ -91,7 +91,7 @@ class Performer:
                 else:
                     await self.clock.sleep(0.05)
         interrupted = self.busy() or self.speech.speaking()
-        self.interrupt()
+        self._cancel_motion()   # speech is cut when the new sentence starts (or below)
         perf = Performance(interrupted=interrupted)
         plans = []
         for g in interaction.gestures:
@@ -118,13 +118,18 @@ class Performer:
                                current=self.executor.position)
         self.executor.play(face, "face")
         if prepared is not None:
-            perf.speech_start_s = self.speech.start(prepared)
+            perf.speech_start_s = self.speech.start(prepared)   # cuts the old sentence: barge-in
+        else:
+            self.speech.cancel()
         await asyncio.shield(started)
         return perf
 
-    def interrupt(self) -> None:
+    def _cancel_motion(self) -> None:
         if self._current is not None and not self._current.done():
             self._current.cancel()
+
+    def interrupt(self) -> None:
+        self._cancel_motion()
         self.speech.cancel()
 
     async def _run(self, plans, perf: Performance, started: asyncio.Future) -> None:

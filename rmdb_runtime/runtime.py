@@ -258,6 +258,9 @@ class Runtime:
         for person in new:
             self.submit(Event("arrival", self.clock.now(), people=tuple(self.people.values()),
                               newcomer=person, speaker=person))
+        if speaker_changed and det.speaker in self.people:   # rules may react: events = ("speaker",)
+            self.submit(Event("speaker", self.clock.now(), people=tuple(self.people.values()),
+                              speaker=self.people[det.speaker]))
         if new or gone or moved or speaker_changed:
             asyncio.ensure_future(self._publish_people())
 

@@ -167,7 +167,7 @@ def test_layer_lets_go_smoothly_back_to_what_is_below(robot):
     async def main():
         clock, driver, ex = make(robot)
         g = ex.play(lib.synthesize("GAZE", {"phi": 0.8}), "gaze")
-        frames = [ex.tick() for _ in range(40)]
+        frames = [ex.tick() for _ in range(60)]   # beyond pi/6 the head turns the whole way (app. B)
         i = robot.index("neck_yaw")
         assert frames[-1][i] > 0.5  # the gaze layer holds the head toward phi
         g.cancel()

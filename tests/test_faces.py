@@ -125,6 +125,7 @@ def test_the_daemon_sees_people_arrive_from_a_video_and_keeps_ticking(shared_dat
             if rt.camera is not None and rt.camera.frames >= 10:
                 break
         people, speaker, ticks = dict(rt.people), rt.current_speaker, rt.executor.stats.n
+        assert rt.last_event_s > 0
         stored = await rt.kv.get_json("people")
         rt._shutdown.set()
         assert await asyncio.wait_for(task, 60) == 0
@@ -146,3 +147,36 @@ def test_cli_sense_faces_reports_people_and_speaker(shared_data, tmp_path):
     assert len(out["people"]) == 1 and out["frame_px"] == [512, 512]
     bad = rmdb("sense", "faces", str(tmp_path / "none.png"))
     assert bad.returncode == 1 and "none.png" in bad.stderr
+
+
+@pytest.mark.data
+def test_a_camera_that_dies_mid_run_is_reported_and_comes_back(shared_data, tmp_path):
+    video = tmp_path / "loop.avi"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 30.0, (640, 480))
+    frame = _scene(shared_data / "faces" / "astronaut.png", 1, size=320)
+    for _ in range(30):
+        writer.write(frame)
+    writer.release()
+    frames = []
+    watcher = CameraWatcher(CameraConfig(source=str(video), retry_s=0.2), frames.append, loop_files=True)
+
+    async def main():
+        task = asyncio.create_task(watcher.run())
+        while len(frames) < 5:
+            await asyncio.sleep(0.05)
+        watcher._proc.kill()                          # the camera process dies
+        while watcher.failures == 0:
+            await asyncio.sleep(0.05)
+        n = len(frames)
+        for _ in range(200):
+            await asyncio.sleep(0.05)
+            if len(frames) > n + 5:
+                break
+        task.cancel()
+        await asyncio.gather(task, return_exceptions=True)
+        return n
+
+    n = asyncio.run(main())
+    assert watcher.failures >= 1 and "died" in watcher.last_error
+    assert len(frames) > n + 5                       # reopened and delivering again
+    assert frames[-1].people

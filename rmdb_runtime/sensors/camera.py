@@ -24,7 +24,7 @@ from .faces import CameraError, Detection, Face, Tape, Track
 log = logging.getLogger("rmdb.camera")
 
 MAX_FAILED_READS = 15     # consecutive empty reads before a device counts as dead
-CAMERA_NICE = 10          # scheduling priority below the daemon's
+CAMERA_NICE = 19          # lowest scheduling priority: the daemon always wins a core
 
 
 def open_capture(source: str, width_px: int, height_px: int):
@@ -148,6 +148,7 @@ class CameraWatcher:
         proc = ctx.Process(target=_worker, args=(self.cfg, child, os.getpid(), self.max_fps, self.loop_files),
                            name="rmdb-camera", daemon=True)
         proc.start()
+        self._proc = proc
         child.close()
         done = loop.create_future()
 
