@@ -183,6 +183,17 @@ def cmd_say(args) -> int:
     return 0
 
 
+def cmd_demo(args) -> int:
+    from .demo import run_demo
+
+    speed = args.speed if args.speed and args.speed > 0 else None
+    summary = run_demo(args.scenario, args.config, speed, args.out, args.system, gif=not args.no_gif)
+    if args.json:
+        _emit_json(summary, args.json)
+    bad = summary["colliding_frames"] or summary["missed_ticks"]
+    return EXIT_FAILED if bad else 0
+
+
 def cmd_stop(args) -> int:
     _call(args, "stop")
     print("holding")
@@ -379,6 +390,17 @@ def build_parser() -> argparse.ArgumentParser:
     rc_.add_argument("directory", nargs="?")
     rc_.add_argument("--json", nargs="?", const="-", metavar="OUT")
     ru.set_defaults(func=cmd_rules)
+
+    dm = sub.add_parser("demo", help="a scripted multi-party scenario on the mock robot")
+    dm.add_argument("--scenario", help="scenario YAML (default: scenarios/reception.yaml)")
+    dm.add_argument("--speed", type=float, default=0.0,
+                    help="times real time on the virtual clock (0, the default: as fast as possible)")
+    dm.add_argument("--system", default="I+P", choices=["UI+NP", "I+NP", "UI+P", "I+P"],
+                    help="thesis chapter 6: (un)interruptible x (non-)parametric")
+    dm.add_argument("--out", help="report folder (default: demo-report-<scenario>)")
+    dm.add_argument("--no-gif", action="store_true", help="skip the animated GIF")
+    dm.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    dm.set_defaults(func=cmd_demo)
 
     sy = sub.add_parser("say", help="speak a sentence now (interrupts current speech)")
     sy.add_argument("sentence")

@@ -43,6 +43,7 @@ FACE_OFFSETS = {
 FACE_CHANNELS = ["brow_l", "brow_r", "upper_lid_l", "upper_lid_r", "lower_lid_l", "lower_lid_r",
                  "cheek_l", "cheek_r", "mouth_corner"]
 MOUTH_CHANNEL = "mouth_open"
+MOUTH_SPEED_SHARE = 0.6    # of the channel's velocity limit: headroom for the executor's hand-over blend
 
 
 @dataclass(frozen=True)
@@ -82,10 +83,25 @@ def face_trajectory(robot, emotion: Emotion, rate_hz: float, approach_s: float =
     s_ = min_jerk(np.clip(np.arange(n) / max(1.0, approach_s * rate_hz), 0.0, 1.0))[:, None]
     face = start + s_ * (target - start)
     lo, hi = robot.lower[m], robot.upper[m]
-    mouth_path = np.zeros(n)
+    mouth_path = np.full(n, lo)
     mouth_path[:len(mouth)] = lo + np.clip(mouth, 0.0, 1.0) * (hi - lo)
+    # from wherever the mouth is (an interrupted sentence may leave it open), at its own speed
+    m0 = current[m] if current is not None else lo
+    step = MOUTH_SPEED_SHARE * robot.velocity_limit[m] / rate_hz
+    # frame 0 is where the mouth was: the executor may move it one more step before this starts
+    mouth_path = rate_limited(np.concatenate([[m0], mouth_path]), step)[:n]
     return Trajectory(f"FACE_{emotion.value}_SPEAKING", np.append(ch, m),
                       np.column_stack([face, mouth_path]), rate_hz, hold_end=True)
+
+
+def rate_limited(x: np.ndarray, max_step: float) -> np.ndarray:
+    """The path that follows x as closely as a channel moving at most `max_step` per frame
+    can (the mouth's envelope changes faster than its actuator)."""
+    out = np.empty_like(x)
+    out[0] = x[0]
+    for k in range(1, len(x)):
+        out[k] = out[k - 1] + np.clip(x[k] - out[k - 1], -max_step, max_step)
+    return out
 
 
 def mouth_envelope(samples: np.ndarray, audio_rate_hz: float, frame_rate_hz: float,

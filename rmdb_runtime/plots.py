@@ -56,3 +56,115 @@ def plot_transition(out_png, a: str = "FLEX_MUSCLE", b: str = "SPREAD_BOTH", at_
         fig.savefig(fh, format="png", dpi=110)
     plt.close(fig)
     return {"out": str(out_png), "method": h.transition, "transition_frames": h.blend_frames}
+
+
+def demo_plots(out_dir, records: list[dict], recording: dict, robot, t0: float, executor_status: dict,
+               gif: bool = True) -> list[str]:
+    """The demo's report figures: response times (Fig. 6.2), hand speed through the run with
+    the interactions marked (Fig. 4.19's measure), tick timing, and an animated GIF of the
+    robot model. Returns the file names written."""
+    from pathlib import Path
+
+    from .atomic import atomic_open
+    from .robot.kinematics import marker
+
+    out_dir = Path(out_dir)
+    plt = _pyplot()
+    files = []
+
+    def save(fig, name):
+        with atomic_open(out_dir / name, "wb") as fh:
+            fig.savefig(fh, format="png", dpi=100)
+        plt.close(fig)
+        files.append(name)
+
+    utt = [r for r in records if r["event"] == "utterance" and r.get("response_s") is not None]
+    fig, ax = plt.subplots(figsize=(6, 3.6))
+    groups = [("interrupting (alpha)", [r["response_s"] for r in utt if r["interrupted"]]),
+              ("not interrupting (beta)", [r["response_s"] for r in utt if not r["interrupted"]])]
+    for k, (label, vals) in enumerate(groups):
+        if vals:
+            ax.scatter(np.full(len(vals), k) + np.linspace(-0.1, 0.1, len(vals)), np.array(vals) * 1e3, label=label)
+            ax.hlines(np.median(vals) * 1e3, k - 0.25, k + 0.25, colors="k")
+    ax.set_xticks([0, 1], [g[0] for g in groups])
+    ax.set_ylabel("response time [ms]")
+    ax.set_title("response time from the end of the utterance (Fig. 6.2)")
+    fig.tight_layout()
+    save(fig, "response_times.png")
+
+    t = recording["t_s"] - t0
+    q = recording["commanded"]
+    if len(q) > 2:
+        hands = np.stack([marker(robot, q, "hand_l"), marker(robot, q, "hand_r")], axis=1)
+        dt = np.diff(t)
+        speed = np.linalg.norm(np.diff(hands, axis=0), axis=2) / np.maximum(dt, 1e-9)[:, None]
+        fig, ax = plt.subplots(figsize=(10, 3.6))
+        ax.plot(t[1:], speed[:, 0], lw=0.8, label="left hand")
+        ax.plot(t[1:], speed[:, 1], lw=0.8, label="right hand")
+        for r in records:
+            if r.get("selected_s") is not None:
+                ax.axvline(r["selected_s"] - t0, color="r" if r["interrupted"] else "0.7", lw=0.6,
+                           ls="-" if r["interrupted"] else ":")
+        ax.set_xlabel("time [s] (red: interrupting interactions, grey: others)")
+        ax.set_ylabel("hand speed [m/s]")
+        ax.legend(fontsize=8)
+        fig.tight_layout()
+        save(fig, "hand_speed.png")
+
+    fig, ax = plt.subplots(figsize=(6, 3.4))
+    ex = executor_status
+    lat = ex.get("lateness_ms", {})
+    comp = ex.get("compute_ms", {})
+    names = ["lateness p50", "lateness p99", "lateness max", "compute p50", "compute p99", "compute max"]
+    vals = [lat.get("p50", 0), lat.get("p99", 0), lat.get("max", 0), comp.get("p50", 0), comp.get("p99", 0),
+            comp.get("max", 0)]
+    ax.barh(names, vals, color=["tab:blue"] * 3 + ["tab:orange"] * 3)
+    ax.set_xlabel("ms per tick (virtual clock: lateness is the clock's, compute is real)")
+    ax.set_title(f"{ex.get('ticks', 0)} ticks, {ex.get('missed', 0)} missed")
+    fig.tight_layout()
+    save(fig, "tick_timing.png")
+
+    if gif and len(q) > 2:
+        files.append(robot_gif(out_dir / "robot.gif", robot, t, q))
+    return files
+
+
+def robot_gif(path, robot, t_s: np.ndarray, q: np.ndarray, fps: float = 5.0, max_frames: int = 200) -> str:
+    """The robot model (capsule links) from the front and from the side, as an animated GIF."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    from .robot.kinematics import capsule_segments
+
+    plt = _pyplot()
+    times = np.arange(t_s[0], t_s[-1], 1.0 / fps)[:max_frames]
+    idx = np.clip(np.searchsorted(t_s, times), 0, len(t_s) - 1)
+    segs = capsule_segments(robot, q[idx])                      # (F, L, 2, 3)
+    fig, (front, side) = plt.subplots(1, 2, figsize=(6, 3.4), dpi=80)
+    lines = []
+    for ax, (h, v), title in ((front, (0, 1), "front (x left, y up)"), (side, (2, 1), "side (z forward)")):
+        ax.set_xlim(-0.8, 0.8) if h == 0 else ax.set_xlim(-0.5, 1.0)
+        ax.set_ylim(-0.2, 1.0)
+        ax.set_aspect("equal")
+        ax.set_title(title, fontsize=8)
+        ax.tick_params(labelsize=6)
+        if h == 0:
+            ax.invert_xaxis()          # seen from the front: the robot's left is on the right
+        ls = [ax.plot([], [], lw=3, solid_capstyle="round")[0] for _ in range(segs.shape[1])]
+        lines.append((ls, h, v))
+    stamp = fig.suptitle("")
+
+    def draw(k):
+        for ls, h, v in lines:
+            for line, seg in zip(ls, segs[k]):
+                line.set_data(seg[:, h], seg[:, v])
+        stamp.set_text(f"t = {times[k] - times[0]:5.1f} s")
+        return [ln for ls, _, _ in lines for ln in ls]
+
+    anim = FuncAnimation(fig, draw, frames=len(times), blit=False)
+    tmp = str(path) + ".tmp.gif"
+    anim.save(tmp, writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    import os
+
+    os.replace(tmp, path)
+    return path.name

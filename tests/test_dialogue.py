@@ -71,18 +71,24 @@ def test_barge_in_stops_speech_at_once_and_the_next_sentence_starts(tmp_path):
 
 
 def test_face_trajectory_opens_the_mouth_with_the_envelope_and_eases_the_face(robot):
-    mouth = np.array([0.0, 0.5, 1.0, 0.5, 0.0] * 6)
+    mouth = np.array([0.0, 0.1, 0.2, 0.1, 0.0] * 6)          # slower than the mouth's limit
     current = robot.neutral
     traj = face_trajectory(robot, Emotion.JOYFUL, 30.0, approach_s=0.4, mouth=mouth, current=current)
     m = list(traj.channels).index(robot.index("mouth_open"))
     lo, hi = robot.lower[robot.index("mouth_open")], robot.upper[robot.index("mouth_open")]
-    assert np.allclose(traj.positions[:30, m], lo + mouth * (hi - lo))
+    # frame 0 is where the mouth is now; the envelope follows from frame 1
+    assert traj.positions[0, m] == current[robot.index("mouth_open")]
+    assert np.allclose(traj.positions[1:31, m], lo + mouth * (hi - lo))
     assert traj.positions[-1, m] == lo                                   # closes at the end
     cheek = list(traj.channels).index(robot.index("cheek_l"))
     assert traj.positions[0, cheek] == pytest.approx(current[robot.index("cheek_l")])
     assert traj.positions[12:, cheek] == pytest.approx(traj.positions[-1, cheek])   # reached in 0.4 s
     assert traj.positions[-1, cheek] > current[robot.index("cheek_l")]               # joyful cheeks rise
     assert np.all(traj.positions <= robot.upper[traj.channels] + 1e-12)
+    # a fast envelope is followed only as fast as the mouth may move
+    fast = face_trajectory(robot, Emotion.NORMAL, 30.0, mouth=np.tile([0.0, 1.0], 15), current=current)
+    steps = np.abs(np.diff(fast.positions[:, m]))
+    assert steps.max() <= robot.velocity_limit[robot.index("mouth_open")] / 30.0
 
 
 @needs_espeak

@@ -158,6 +158,12 @@ class TransitionPlanner:
         return frames
 
     # ---- planning -------------------------------------------------------------------------------
+    def _clip(self, frames: np.ndarray) -> np.ndarray:
+        """A quintic that starts moving toward a limit can overshoot it: keep every planned
+        frame inside the joint limits (then verified as it is sent), so the executor's clamp
+        never has to act on a plan."""
+        return np.clip(frames, self.lower, self.upper)
+
     def plan(self, p0: np.ndarray, v0: np.ndarray, b_frames: np.ndarray, key_frame: int,
              base: np.ndarray, a_next: np.ndarray | None = None, blend_frames: int = 10,
              seed: int = 0, channels=None) -> TransitionPlan:
@@ -173,14 +179,14 @@ class TransitionPlanner:
             m = min(blend_frames, b_frames.shape[0])
             a = a_next[:m] if a_next is not None and a_next.shape[0] >= m else \
                 p0[None] + v0[None] / self.rate_hz * np.arange(1, m + 1)[:, None]
-            frames = motion_graph_blend(a, b_frames[:m])
+            frames = self._clip(motion_graph_blend(a, b_frames[:m]))
             if _fits_limits(frames, p0, self.vmax, self.rate_hz) <= 1.0 and self.frames_free(frames, base, p0):
                 return TransitionPlan(frames, self.channels, "blend", m, time.perf_counter() - t0)
         g = b_frames[key_frame]
         vg = (b_frames[key_frame] - b_frames[key_frame - 1]) * self.rate_hz if key_frame > 0 \
             else np.zeros_like(g)
         # 2. direct: quintic to B's key pose
-        frames = self._direct(p0, v0, g, vg)
+        frames = self._clip(self._direct(p0, v0, g, vg))
         if self.frames_free(frames, base, p0):
             return TransitionPlan(frames, self.channels, "direct", key_frame + 1, time.perf_counter() - t0)
         # 3. RRT in the model joints, the other channels interpolated
@@ -201,7 +207,7 @@ class TransitionPlanner:
         waypoints = p0[None] + s * (g - p0)[None]
         waypoints[:, cols] = res.path
         for _ in range(3):
-            frames = self._spline(waypoints, v0, vg)
+            frames = self._clip(self._spline(waypoints, v0, vg))
             if self.frames_free(frames, base, p0):
                 return TransitionPlan(frames, self.channels, "rrt", key_frame + 1,
                                       time.perf_counter() - t0, res.nodes)
@@ -212,7 +218,7 @@ class TransitionPlanner:
         legs = [self._direct(waypoints[0], v0, waypoints[1], np.zeros_like(g))]
         for a, b in zip(waypoints[1:-1], waypoints[2:]):
             legs.append(self._direct(a, np.zeros_like(g), b, np.zeros_like(g)))
-        frames = np.vstack(legs)
+        frames = self._clip(np.vstack(legs))
         free = self.frames_free(frames, base, p0)
         return TransitionPlan(frames, self.channels, "rrt" if free else "failed", key_frame + 1,
                               time.perf_counter() - t0, res.nodes, free)
