@@ -194,6 +194,33 @@ def cmd_demo(args) -> int:
     return EXIT_FAILED if bad else 0
 
 
+def cmd_report(args) -> int:
+    from .report import format_table, report
+
+    rep = report(args.logs, args.plots)
+    print(format_table(rep), file=sys.stderr if args.json in (None, "-") and args.json is not None else sys.stdout)
+    if args.json:
+        _emit_json(rep, args.json)
+    return 0
+
+
+def cmd_experiment(args) -> int:
+    """The four systems of chapter 6 on one scenario, then their report."""
+    from .demo import SYSTEMS, run_demo
+    from .report import format_table, report
+
+    out = Path(args.out)
+    logs = []
+    for system in SYSTEMS:
+        run_demo(args.scenario, args.config, None, out / system.replace("+", "_"), system,
+                 echo=None, gif=False)
+        logs.append(str(out / system.replace("+", "_") / "interactions.jsonl"))
+    rep = report(logs, str(out))
+    print(format_table(rep))
+    _emit_json(rep, args.json or str(out / "report.json"))
+    return 0
+
+
 def cmd_stop(args) -> int:
     _call(args, "stop")
     print("holding")
@@ -401,6 +428,18 @@ def build_parser() -> argparse.ArgumentParser:
     dm.add_argument("--no-gif", action="store_true", help="skip the animated GIF")
     dm.add_argument("--json", nargs="?", const="-", metavar="OUT")
     dm.set_defaults(func=cmd_demo)
+
+    rp = sub.add_parser("report", help="chapter-6 measures from interaction logs, per system")
+    rp.add_argument("logs", nargs="+", metavar="LOG")
+    rp.add_argument("--plots", metavar="DIR", help="write Fig. 6.2/6.4/6.5-style PNGs here")
+    rp.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    rp.set_defaults(func=cmd_report)
+
+    xp = sub.add_parser("experiment", help="one scenario under the four systems (UI+NP ... I+P), reported")
+    xp.add_argument("--scenario", help="scenario YAML (default: scenarios/reception.yaml)")
+    xp.add_argument("--out", default="experiment-report")
+    xp.add_argument("--json", metavar="OUT", help="default: OUT/report.json")
+    xp.set_defaults(func=cmd_experiment)
 
     sy = sub.add_parser("say", help="speak a sentence now (interrupts current speech)")
     sy.add_argument("sentence")

@@ -68,6 +68,9 @@ async def _run(scenario: Scenario, cfg, speed: float | None, echo, system: str) 
 
     def log_and_print(rec: dict) -> None:
         rec = dict(rec, system=system)
+        if rec["event"] == "presence":
+            write(rec)
+            return
         rs = response_s(rec)
         rec["response_s"] = rs
         records.append(rec)
@@ -75,7 +78,7 @@ async def _run(scenario: Scenario, cfg, speed: float | None, echo, system: str) 
         if echo and rec["event"] == "utterance":
             gestures = ", ".join(f"{g['name']}" + (f"({_short(g['params'])})" if g["params"] else "")
                                  for g in rec["gestures"]) or "-"
-            flag = " [interrupting]" if rec["interrupted"] else ""
+            flag = " [interrupting]" if rec["overlapped"] else ""
             echo(f"{rec['utterance_end_s'] - clock0['t0']:7.2f} s  {rec['speaker'] or '?':>5}: {rec['utterance']}")
             echo(f"{'':11}robot: {rec['sentence']}  <{gestures}>  ({rec['rule']}, "
                  f"response {rs * 1e3:.0f} ms){flag}" if rs is not None else f"{'':11}robot: {rec['sentence']}")
@@ -123,7 +126,7 @@ def summarise(records: list[dict], executor: dict, collisions: int, frames: int)
     rs = np.array([r["response_s"] for r in utt if r.get("response_s") is not None])
     pct = (lambda q: float(np.percentile(rs, q)) if rs.size else None)
     return {"interactions": len(records), "utterances": len(utt),
-            "interruptions": sum(1 for r in utt if r["interrupted"]),
+            "interruptions": sum(1 for r in utt if r["overlapped"]),
             "fallbacks": sum(1 for r in utt if r["rule"] == "fallback"),
             "response_s": {"p50": pct(50), "p95": pct(95), "max": float(rs.max()) if rs.size else None},
             "clamped_ticks": executor["clamped_ticks"], "missed_ticks": executor["missed"],

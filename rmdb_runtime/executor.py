@@ -296,7 +296,8 @@ class Executor:
         handle = PlayHandle(self, traj, layer)
         if self.holding:
             self._resume()
-        if (lay.track is not None or lay.pending is not None) and not self.config.interruptible:
+        busy = (lay.track is not None and not lay.track.finished) or lay.pending is not None
+        if busy and not self.config.interruptible:   # a track that only holds its end has ended
             lay.queue.append((handle, traj))
             return handle
         self._start(lay, handle, traj)
@@ -638,7 +639,10 @@ class Executor:
         tr.cursor += 1
         if tr.finished:
             tr.handle._finish("completed")
-            if not tr.hold_end:
+            if tr.hold_end and lay.queue:
+                # a held end is an end: what waited (un-interruptible systems) starts now
+                self._start(lay, *lay.queue.pop(0))
+            elif not tr.hold_end:
                 lay.track = None
                 # hand back from the value just composed, so the blend starts where we are
                 v = (tr.frames[-1] - tr.frames[-2]) * self.config.rate_hz if tr.frames.shape[0] > 1 \

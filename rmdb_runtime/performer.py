@@ -29,7 +29,9 @@ log = logging.getLogger("rmdb.performer")
 class Performance:
     """Timings of one interaction, for the interaction log (clock seconds)."""
 
-    interrupted: bool
+    interrupted: bool                # the robot cut its running interaction short
+    overlapped: bool = False         # the request came while the robot was still performing
+                                     # (the thesis' alpha communications, 6.1), in any system
     gestures: list[dict] = field(default_factory=list)
     first_setpoint_s: float | None = None
     speech_start_s: float | None = None
@@ -83,6 +85,7 @@ class Performer:
     async def perform(self, interaction: Interaction, speaker: Person | None) -> Performance:
         """Start `interaction` now; returns once its first gesture has its first setpoint and
         speech has started (the rest plays on in the background)."""
+        overlapped = self.busy() or self.speech.speaking()
         if not self.interruptible:
             # the thesis' UI systems: a new interaction waits for the current one to end
             while self.busy() or self.speech.speaking():
@@ -92,7 +95,7 @@ class Performer:
                     await self.clock.sleep(0.05)
         interrupted = self.busy() or self.speech.speaking()
         self._cancel_motion()   # speech is cut when the new sentence starts (or below)
-        perf = Performance(interrupted=interrupted)
+        perf = Performance(interrupted=interrupted, overlapped=overlapped)
         plans = []
         for g in interaction.gestures:
             try:

@@ -80,8 +80,8 @@ def demo_plots(out_dir, records: list[dict], recording: dict, robot, t0: float, 
 
     utt = [r for r in records if r["event"] == "utterance" and r.get("response_s") is not None]
     fig, ax = plt.subplots(figsize=(6, 3.6))
-    groups = [("interrupting (alpha)", [r["response_s"] for r in utt if r["interrupted"]]),
-              ("not interrupting (beta)", [r["response_s"] for r in utt if not r["interrupted"]])]
+    groups = [("interrupting (alpha)", [r["response_s"] for r in utt if r.get("overlapped", r["interrupted"])]),
+              ("not interrupting (beta)", [r["response_s"] for r in utt if not r.get("overlapped", r["interrupted"])])]
     for k, (label, vals) in enumerate(groups):
         if vals:
             ax.scatter(np.full(len(vals), k) + np.linspace(-0.1, 0.1, len(vals)), np.array(vals) * 1e3, label=label)
@@ -103,8 +103,8 @@ def demo_plots(out_dir, records: list[dict], recording: dict, robot, t0: float, 
         ax.plot(t[1:], speed[:, 1], lw=0.8, label="right hand")
         for r in records:
             if r.get("selected_s") is not None:
-                ax.axvline(r["selected_s"] - t0, color="r" if r["interrupted"] else "0.7", lw=0.6,
-                           ls="-" if r["interrupted"] else ":")
+                ax.axvline(r["selected_s"] - t0, color="r" if r.get("overlapped") else "0.7", lw=0.6,
+                           ls="-" if r.get("overlapped") else ":")
         ax.set_xlabel("time [s] (red: interrupting interactions, grey: others)")
         ax.set_ylabel("hand speed [m/s]")
         ax.legend(fontsize=8)

@@ -252,10 +252,12 @@ class Runtime:
                     for pid, p in seen.items() if pid in self.people)
         for pid in gone:
             self.people.pop(pid, None)
+            self._log_presence(pid, "leave")
         self.people.update(seen)
         speaker_changed = det.speaker != self.current_speaker
         self.current_speaker = det.speaker
         for person in new:
+            self._log_presence(person.id, "arrive")
             self.submit(Event("arrival", self.clock.now(), people=tuple(self.people.values()),
                               newcomer=person, speaker=person))
         if speaker_changed and det.speaker in self.people:   # rules may react: events = ("speaker",)
@@ -404,9 +406,12 @@ class Runtime:
                                                 names=self.config.speech.names,
                                                 stopwords_file=self.config.rules.stopwords_file),
                       speaker=speaker, people=tuple(self.people.values()))
+        if not args.get("wait", True):
+            self.submit(event)
+            return {"queued": True}
         reply = asyncio.get_running_loop().create_future()
         self.submit(event, reply)
-        return await reply if args.get("wait", True) else {"queued": True}
+        return await reply
 
     async def _say(self, args: dict) -> dict:
         """{"sentence": str, "emotion": "NORMAL|SAD|ANGRY|JOYFUL|HAPPY"}: speak now, with the
@@ -428,7 +433,8 @@ class Runtime:
         if not isinstance(pid, str) or not pid:
             raise RequestError("bad_params", "'id' must be a non-empty string")
         if args.get("leave"):
-            self.people.pop(pid, None)
+            if self.people.pop(pid, None) is not None:
+                self._log_presence(pid, "leave")
             await self._publish_people()
             return {"people": len(self.people)}
         person = Person(pid, _position(args.get("at")))
@@ -436,9 +442,16 @@ class Runtime:
         self.people[pid] = person
         await self._publish_people()
         if arrived:
+            self._log_presence(pid, "arrive")
             self.submit(Event("arrival", self.clock.now(), people=tuple(self.people.values()),
                               newcomer=person, speaker=person))
         return {"people": len(self.people), "arrived": arrived}
+
+    def _log_presence(self, pid: str, action: str) -> None:
+        """Arrivals and departures go to the interaction log too: `rmdb report` computes
+        subjects, speaker ratio and residence time from them (thesis 6.2)."""
+        self.interaction_log.write({"event": "presence", "person": pid, "action": action,
+                                    "t_s": self.clock.now()})
 
     async def _publish_people(self) -> None:
         try:

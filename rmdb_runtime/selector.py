@@ -112,6 +112,7 @@ class Selector:
             "first_setpoint_s": perf.first_setpoint_s,
             "speech_start_s": perf.speech_start_s,
             "interrupted": perf.interrupted,
+            "overlapped": perf.overlapped,
             "gestures": perf.gestures,
             "sentence": choice.interaction.sentence,
             "emotion": choice.interaction.emotion.value,

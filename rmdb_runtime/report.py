@@ -1,0 +1,152 @@
+"""`rmdb report LOG...`: the thesis' chapter-6 measures from interaction logs, per system.
+
+- response time (6.1, Fig. 6.2): end of utterance -> first motion or voice, split into alpha
+  (the utterance came while the robot was still performing: the person interrupted) and beta;
+- subjects, speakers and speaker ratio = speakers / subjects (6.2, Table 6.2, Fig. 6.4);
+- residence time (6.2, Fig. 6.5): from a speaker's first utterance to leaving (or to the end
+  of the log when they never left).
+
+Logs written by `rmdb demo` carry their system (UI+NP, I+NP, UI+P, I+P); a daemon's log is
+reported under its file name.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from .errors import RmdbError
+
+SYSTEM_ORDER = ("UI+NP", "I+NP", "UI+P", "I+P")
+
+
+def read_log(path: str | Path) -> list[dict]:
+    path = Path(path)
+    out = []
+    try:
+        lines = path.read_text(encoding="utf-8").splitlines()
+    except OSError as exc:
+        raise RmdbError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    for n, line in enumerate(lines, start=1):
+        if not line.strip():
+            continue
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError as exc:
+            raise RmdbError(f"{path}:{n}: not a JSON line ({exc.msg})") from None
+        if not isinstance(rec, dict) or "event" not in rec:
+            raise RmdbError(f"{path}:{n}: not an interaction record (no 'event')")
+        out.append(rec)
+    return out
+
+
+def _stats(values) -> dict:
+    a = np.asarray([v for v in values if v is not None], dtype=float)
+    if not a.size:
+        return {"n": 0, "mean": None, "median": None, "p95": None, "se": None}
+    return {"n": int(a.size), "mean": float(a.mean()), "median": float(np.median(a)),
+            "p95": float(np.percentile(a, 95)), "se": float(a.std(ddof=1) / np.sqrt(a.size)) if a.size > 1 else 0.0}
+
+
+def _response(rec: dict) -> float | None:
+    outs = [t for t in (rec.get("first_setpoint_s"), rec.get("speech_start_s")) if t is not None]
+    if not outs or rec.get("utterance_end_s") is None:
+        return None
+    return min(outs) - rec["utterance_end_s"]
+
+
+def system_report(records: list[dict]) -> dict:
+    utt = [r for r in records if r["event"] == "utterance"]
+    alpha = [_response(r) for r in utt if r.get("overlapped", r.get("interrupted"))]
+    beta = [_response(r) for r in utt if not r.get("overlapped", r.get("interrupted"))]
+    arrive, leave = {}, {}
+    for r in records:
+        if r["event"] == "presence":
+            (arrive if r["action"] == "arrive" else leave).setdefault(r["person"], r["t_s"])
+    first_said: dict[str, float] = {}
+    for r in utt:
+        if r.get("speaker"):
+            first_said.setdefault(r["speaker"], r["utterance_end_s"])
+    subjects = set(arrive) | set(first_said)
+    end = max([r.get("utterance_end_s") or 0.0 for r in utt] + [r.get("t_s", 0.0) for r in records
+                                                              if r["event"] == "presence"] + [0.0])
+    residence = [leave.get(p, end) - t for p, t in first_said.items()]
+    return {
+        "communications": {"alpha": len(alpha), "beta": len(beta)},
+        "response_s": {"alpha": _stats(alpha), "beta": _stats(beta), "all": _stats(alpha + beta)},
+        "subjects": len(subjects), "speakers": len(first_said),
+        "non_speakers": len(subjects) - len(first_said),
+        "speaker_ratio": len(first_said) / len(subjects) if subjects else None,
+        "residence_s": _stats(residence),
+        "fallbacks": sum(1 for r in utt if r.get("rule") == "fallback"),
+    }
+
+
+def report(paths: list[str], plots_dir: str | None = None) -> dict:
+    by_system: dict[str, list[dict]] = {}
+    for p in paths:
+        for rec in read_log(p):
+            by_system.setdefault(rec.get("system") or Path(p).stem, []).append(rec)
+    order = sorted(by_system, key=lambda s: (SYSTEM_ORDER.index(s) if s in SYSTEM_ORDER else 99, s))
+    out = {"logs": [str(p) for p in paths], "systems": {s: system_report(by_system[s]) for s in order}}
+    sys_ = out["systems"]
+    if all(s in sys_ for s in SYSTEM_ORDER):
+        ratio = {}
+        for i, ui in (("I+NP", "UI+NP"), ("I+P", "UI+P")):
+            a_i, a_ui = sys_[i]["response_s"]["alpha"]["mean"], sys_[ui]["response_s"]["alpha"]["mean"]
+            ratio[f"{i}/{ui}"] = (a_i / a_ui) if a_i is not None and a_ui else None
+        out["alpha_response_ratio_interruptible_over_uninterruptible"] = ratio
+    if plots_dir:
+        out["plots"] = _plots(out, Path(plots_dir))
+    return out
+
+
+def format_table(rep: dict) -> str:
+    rows = ["system  alpha n  alpha mean ms  beta n  beta mean ms  subjects  speakers  ratio  residence s"]
+    for s, r in rep["systems"].items():
+        a, b = r["response_s"]["alpha"], r["response_s"]["beta"]
+        fmt = (lambda x: f"{x * 1e3:13.0f}" if x is not None else f"{'-':>13}")
+        res = r["residence_s"]["mean"]
+        rows.append(f"{s:7s} {a['n']:7d} {fmt(a['mean'])} {b['n']:7d} {fmt(b['mean'])} {r['subjects']:9d} "
+                    f"{r['speakers']:9d} {r['speaker_ratio'] if r['speaker_ratio'] is not None else 0:6.2f} "
+                    f"{res if res is not None else 0:12.1f}")
+    return "\n".join(rows)
+
+
+def _plots(rep: dict, out: Path) -> list[str]:
+    from .atomic import atomic_open
+    from .plots import _pyplot
+
+    plt = _pyplot()
+    out.mkdir(parents=True, exist_ok=True)
+    names = list(rep["systems"])
+    files = []
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    x = np.arange(len(names))
+    for k, kind in enumerate(("alpha", "beta")):
+        m = [rep["systems"][s]["response_s"][kind]["mean"] or 0.0 for s in names]
+        e = [rep["systems"][s]["response_s"][kind]["se"] or 0.0 for s in names]
+        ax.bar(x + (k - 0.5) * 0.38, np.array(m) * 1e3, 0.38, yerr=np.array(e) * 1e3, label=kind, capsize=3)
+    ax.set_xticks(x, names)
+    ax.set_ylabel("response time [ms]")
+    ax.set_title("response time by system (Fig. 6.2): alpha interrupting, beta not")
+    ax.legend()
+    fig.tight_layout()
+    with atomic_open(out / "response_by_system.png", "wb") as fh:
+        fig.savefig(fh, format="png", dpi=100)
+    plt.close(fig)
+    files.append("response_by_system.png")
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(8, 3.4))
+    a1.bar(names, [rep["systems"][s]["speaker_ratio"] or 0.0 for s in names])
+    a1.set_title("speaker ratio (Fig. 6.4)")
+    res = [rep["systems"][s]["residence_s"] for s in names]
+    a2.bar(names, [r["mean"] or 0.0 for r in res], yerr=[r["se"] or 0.0 for r in res], capsize=3)
+    a2.set_title("residence time [s] (Fig. 6.5)")
+    fig.tight_layout()
+    with atomic_open(out / "speakers_residence.png", "wb") as fh:
+        fig.savefig(fh, format="png", dpi=100)
+    plt.close(fig)
+    files.append("speakers_residence.png")
+    return files
