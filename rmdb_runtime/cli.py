@@ -297,6 +297,9 @@ def cmd_bench(args) -> int:
     elif args.bench_cmd == "transitions":
         from .bench.transitions_bench import run as bench
         result = bench(trials=args.trials, seed=args.seed, ompl=not args.no_ompl, config_path=args.config)
+    elif args.bench_cmd == "soak":
+        from .bench.soak_bench import run as bench
+        result = bench(hours=args.hours, seed=args.seed, config_path=args.config)
     elif args.bench_cmd == "camera":
         from .bench.camera_bench import run as bench
         result = bench(seconds=args.seconds, config_path=args.config, photo=args.photo)
@@ -529,6 +532,10 @@ def build_parser() -> argparse.ArgumentParser:
     bt.add_argument("--seed", type=int, default=0)
     bt.add_argument("--no-ompl", action="store_true", help="skip the OMPL RRTConnect comparison")
     bt.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    bk = bsub.add_parser("soak", help="simulated hours of random multi-party talk, every frame checked")
+    bk.add_argument("--hours", type=float, default=1.0, help="simulated hours")
+    bk.add_argument("--seed", type=int, default=0)
+    bk.add_argument("--json", nargs="?", const="-", metavar="OUT")
     bc = bsub.add_parser("camera", help="speaker detection fps with executor lateness")
     bc.add_argument("--seconds", type=float, default=10.0)
     bc.add_argument("--photo", help="face photo the test video is made from (default: the shared astronaut)")

@@ -147,6 +147,8 @@ def _parse_hierarchy(path, text: str) -> list[BvhJoint]:
             stack.pop()
             i += 1
         elif up == "OFFSET":
+            if not stack:
+                raise MocapError(path, "OFFSET outside a joint", line)
             need(3)
             try:
                 joints[stack[-1]].offset = np.array([float(toks[i + k][0]) for k in (1, 2, 3)])
@@ -154,11 +156,15 @@ def _parse_hierarchy(path, text: str) -> list[BvhJoint]:
                 raise MocapError(path, "OFFSET needs three numbers", line) from None
             i += 4
         elif up == "CHANNELS":
+            if not stack:
+                raise MocapError(path, "CHANNELS outside a joint", line)
             need(1)
             try:
                 n = int(toks[i + 1][0])
             except ValueError:
                 raise MocapError(path, f"bad channel count {toks[i + 1][0]!r}", line) from None
+            if n < 0:
+                raise MocapError(path, f"bad channel count {n}", line)
             need(1 + n)
             names = [toks[i + 2 + k][0] for k in range(n)]
             for nm in names:
