@@ -126,7 +126,7 @@ def test_idle_and_arrival_events_drive_action_rules(tmp_path):
         await rt.clock.sleep(0.5)
         await rt.clock.sleep(5.0)
         await _stop(rt, task)
-        return rt.interaction_log.records
+        return [r for r in rt.interaction_log.records if r["event"] != "presence"]
 
     recs = asyncio.run(main())
     rules = [r["rule"] for r in recs]
