@@ -108,3 +108,74 @@ def test_a_short_soak_has_no_crash_no_bad_frame_and_bounded_memory():
     assert r["frames_out_of_limits"] == 0 and r["colliding_frames"] == 0
     assert r["missed_ticks"] == 0
     assert r["utterances"] > 50 and r["overlapping_utterances"] > 5
+
+
+def test_can_bus_erroring_mid_gesture_holds_then_recovers(tmp_path, caplog):
+    can = pytest.importorskip("can")
+    channel = f"rmdb-fault-{time.monotonic_ns()}"
+    cfg = write_config(tmp_path, **{"driver.name": "can", "driver.can.interface": "virtual",
+                                    "driver.can.channel": channel, "driver.can.reconnect_initial_s": 0.05,
+                                    "driver.can.reconnect_max_s": 0.2, "executor.planner": "inline"})
+
+    async def main():
+        peer = can.Bus(interface="virtual", channel=channel)
+        rt = Runtime(load_config(cfg))
+        task = asyncio.create_task(rt.run())
+        while rt.control.server is None:
+            await asyncio.sleep(0.02)
+        rt.executor.play(rt.library.synthesize("SPREAD_BOTH", {}), "gesture")
+        await asyncio.sleep(0.5)
+        rt.driver.bus.shutdown()                          # the bus errors under the driver
+        await asyncio.sleep(0.3)
+        held = rt.executor.status()
+        health_during = rt.driver.health()
+        alive = (await rt.control.handle_line(b'{"cmd": "ping"}'))["ok"]
+        t0 = time.monotonic()
+        while rt.driver.state != "ok" and time.monotonic() - t0 < 5:
+            await asyncio.sleep(0.05)
+        recovered = rt.driver.health()
+        while peer.recv(timeout=0) is not None:
+            pass
+        await rt._gesture({"name": "YES"})
+        await asyncio.sleep(0.3)
+        got = 0
+        while peer.recv(timeout=0.05) is not None:
+            got += 1
+        rt._shutdown.set()
+        assert await asyncio.wait_for(task, 60) == 0
+        peer.shutdown()
+        return held, health_during, alive, recovered, got
+
+    with caplog.at_level(logging.WARNING):
+        held, during, alive, recovered, got = asyncio.run(main())
+    assert held["holding"] and "driver fault" in held["hold_reason"]
+    assert during.errors >= 1 and during.last_error
+    assert alive and recovered.state == "ok" and recovered.reconnects >= 1
+    assert got > 20                                        # setpoint frames on the bus again
+
+
+def test_the_daemon_listens_on_no_network_port(daemon):
+    cfg, proc, tmp = daemon
+    import os
+
+    fds = os.listdir(f"/proc/{proc.pid}/fd")
+    inodes = set()
+    for fd in fds:
+        try:
+            target = os.readlink(f"/proc/{proc.pid}/fd/{fd}")
+        except OSError:
+            continue
+        if target.startswith("socket:["):
+            inodes.add(target[8:-1])
+    listening = []
+    for table in ("tcp", "tcp6", "udp", "udp6"):
+        try:
+            rows = open(f"/proc/net/{table}").read().splitlines()[1:]
+        except OSError:
+            continue
+        for row in rows:
+            cols = row.split()
+            state, inode = cols[3], cols[9]
+            if inode in inodes and (state == "0A" or table.startswith("udp")):
+                listening.append((table, cols[1]))
+    assert not listening
