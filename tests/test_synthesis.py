@@ -1,0 +1,32 @@
+"""Eq. 3.10: Welsch-weighted synthesis over aligned examples."""
+
+import numpy as np
+import pytest
+
+from rmdb_runtime.motion.synthesis import ExampleSet, welsch_weights
+
+
+def test_welsch_weights_sum_to_one_and_favour_the_nearest_example():
+    params = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+    w = welsch_weights(np.array([0.2, 0.1]), params, c=0.5)
+    assert w.sum() == pytest.approx(1.0)
+    assert np.argmax(w) == 0 and np.all(np.diff(np.sort(w)) >= 0)
+    assert w[0] > w[1] > w[3] and w[0] > w[2] > w[3]
+    far = welsch_weights(np.array([1e6, 0.0]), params, c=0.5)     # no underflow far away
+    assert np.isfinite(far).all() and far.sum() == pytest.approx(1.0)
+
+
+def test_synthesis_at_an_examples_own_parameter_reproduces_it():
+    rng = np.random.default_rng(0)
+    grid = np.array([[x, z] for x in (0.0, 0.25, 0.5) for z in (0.0, 0.25, 0.5)])
+    trajectories = rng.normal(size=(len(grid), 40, 6))
+    ex = ExampleSet("T", np.arange(6), trajectories, 20, grid, ("x", "z"),
+                    np.array([0.0, 0.0]), np.array([0.5, 0.5]), c=1e-4)
+    for k in range(len(grid)):
+        assert np.allclose(ex.synthesize(grid[k]), trajectories[k], atol=1e-6)
+    # halfway between two examples (and far from the rest) the blend is their mean
+    mid = ex.synthesize(np.array([0.125, 0.0]))
+    assert np.allclose(mid, 0.5 * (trajectories[0] + trajectories[3]), atol=1e-6)
+    ex.c = None                       # c from the grid spacing: every example contributes
+    w = ex.weights(np.array([0.125, 0.0]))
+    assert w.min() > 0 and w[0] == pytest.approx(w[3]) and w[0] == w.max()
