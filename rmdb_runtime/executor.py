@@ -7,9 +7,10 @@ Layers (low to high priority where their masks overlap, order from config):
     gaze     neck and eyes
     gesture  body: neck, torso, arms, hands
     face     expression and mouth
-A layer plays one track at a time. Playing on a busy layer interrupts it with the Motion Graph
-blend of eq. 3.11-3.12 over m frames from the current commanded state, so position and
-velocity stay continuous (until the transition planner of thesis 3.5.4 takes over). A layer
+A layer plays one track at a time. Playing on a busy layer interrupts it: the gesture layer
+hands over through the transition planner of thesis 3.5.4 (blend, quintic or RRT, planned off
+the loop), the other layers with the Motion Graph blend of eq. 3.11-3.12 over m frames from
+the current commanded state, so position and velocity stay continuous. A layer
 that lets go of a channel hands it back to the layers below over `handback_s`.
 
 A tick later than one period counts as missed; the schedule re-anchors at the late tick

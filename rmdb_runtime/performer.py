@@ -3,7 +3,7 @@
 Gestures are synthesised off the loop (worker thread) and played one after another on the
 gesture layer; GAZE goes to the gaze layer beside them. A new interaction interrupts the
 running one at once: its remaining gestures are dropped, speech is cut, and the executor
-hands the motion over smoothly (eq. 3.11-3.12 now, the transition planner later).
+hands the motion over smoothly (the transition planner: eq. 3.11-3.12 blend, quintic or RRT).
 
 Parameter values may refer to the speaker: SPEAKER expands to x, y, z (and phi, theta when
 the gesture takes a face direction), SPEAKER_DIRECTION to phi, theta; an (x, y, z) tuple is
