@@ -316,9 +316,40 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_render(args) -> int:
+    """The robot model performing a gesture (or a retargeted capture), as an animated GIF."""
+    import numpy as np
+
+    from .config import load_config
+    from .gesture_library import GestureLibrary
+    from .plots import robot_gif
+    from .robot import load_description
+
+    cfg = load_config(args.config)
+    robot = load_description(cfg.robot_description)
+    lib = GestureLibrary(robot, cfg.gestures_directory, cfg.executor.rate_hz)
+    params = {}
+    for item in args.param or []:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise RmdbError(f"--param expects key=value, got {item!r}")
+        params[key] = _parse_value(value)
+    traj = lib.synthesize(args.gesture, params)
+    q = np.repeat(robot.neutral[None], traj.positions.shape[0], axis=0)
+    q[:, traj.channels] = traj.positions
+    t = np.arange(len(q)) / traj.rate_hz
+    name = robot_gif(Path(args.out), robot, t, q, fps=args.fps)
+    print(f"wrote {name}: {traj.name} {traj.params}, {t[-1]:.1f} s")
+    return 0
+
+
 def cmd_db(args) -> int:
     from .motion.classify import commands as c
 
+    if args.db_cmd == "retarget":
+        result = _db_retarget(args)
+        _emit_json(result, args.json or "-")
+        return 0
     if args.db_cmd == "evaluate":
         result = c.cmd_evaluate(args.data, args.persons, args.method, args.queries_per_gesture,
                                 args.seed, refine=not args.no_refine, k_m=args.k_m, k_a=args.k_a,
@@ -363,6 +394,39 @@ def cmd_sense(args) -> int:
             return 0
     _emit_json(result, args.json)
     return 0
+
+
+def _db_retarget(args) -> dict:
+    import numpy as np
+
+    from .atomic import atomic_open
+    from .config import load_config
+    from .motion.mocap.load import LoadOptions, load_capture, parse_source
+    from .motion.mocap.skeleton_map import guess_map, load_skeleton_map
+    from .motion.retarget import retarget
+    from .plots import robot_gif
+    from .robot import load_description
+
+    cfg = load_config(args.config)
+    robot = load_description(cfg.robot_description)
+    fmt, path = parse_source(args.capture)
+    seq = load_capture(path, "kinect" if fmt == "msrc12" else fmt, LoadOptions(skeleton=args.skeleton))
+    mapping = load_skeleton_map(args.skeleton or seq.skeleton)
+    if not mapping.retarget:
+        raise RmdbError(f"{mapping.path}: the skeleton mapping has no 'retarget' section")
+    out = retarget(seq, robot, mapping.retarget)
+    result = {"capture": str(path), "skeleton": mapping.name, "frames": int(len(out.q)),
+              "rate_hz": out.rate_hz, "mean_error_m": out.mean_error_m,
+              "max_error_m": float(np.nanmax(out.error_m))}
+    if args.out:
+        with atomic_open(args.out, "wb") as fh:
+            np.savez(fh, q=out.q, error_m=out.error_m, rate_hz=np.array(out.rate_hz),
+                     channels=np.array(robot.channel_names))
+        result["out"] = args.out
+    if args.gif:
+        robot_gif(Path(args.gif), robot, np.arange(len(out.q)) / out.rate_hz, out.q)
+        result["gif"] = args.gif
+    return result
 
 
 def cmd_plot(args) -> int:
@@ -420,6 +484,13 @@ def build_parser() -> argparse.ArgumentParser:
     rc_.add_argument("directory", nargs="?")
     rc_.add_argument("--json", nargs="?", const="-", metavar="OUT")
     ru.set_defaults(func=cmd_rules)
+
+    rn = sub.add_parser("render", help="the robot model performing a gesture, as a GIF")
+    rn.add_argument("gesture")
+    rn.add_argument("--param", "-p", action="append", metavar="KEY=VALUE")
+    rn.add_argument("-o", "--out", required=True, help="GIF file")
+    rn.add_argument("--fps", type=float, default=10.0)
+    rn.set_defaults(func=cmd_render)
 
     dm = sub.add_parser("demo", help="a scripted multi-party scenario on the mock robot")
     dm.add_argument("--scenario", help="scenario YAML (default: scenarios/reception.yaml)")
@@ -515,6 +586,12 @@ def build_parser() -> argparse.ArgumentParser:
     dq.add_argument("--method", default="bomf", choices=["bomf", "matchweb-p", "matchweb-f", "bof-p"])
     dq.add_argument("--no-refine", action="store_true")
     dq.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    dr = dbsub.add_parser("retarget", help="a capture onto the robot's joints (IK, arm length normalised)")
+    dr.add_argument("capture", help="FORMAT:FILE or a .bvh/.csv/.c3d path")
+    dr.add_argument("--skeleton", help="skeleton mapping name or file (default: guessed)")
+    dr.add_argument("--out", help="joint trajectory as npz (q, error_m, rate_hz, channels)")
+    dr.add_argument("--gif", help="the robot model performing it")
+    dr.add_argument("--json", nargs="?", const="-", metavar="OUT")
     dc = dbsub.add_parser("codebook", help="fit and save the k-means codebooks (npz)")
     dc.add_argument("--data", required=True, help="FORMAT:DIR")
     dc.add_argument("--method", default="bomf", choices=["bomf", "bof-p"])

@@ -27,6 +27,7 @@ class SkeletonMap:
     end_effectors: tuple[str, ...]
     registration: dict             # marker -> (robot marker, weight)
     columns: tuple[str, ...] = ()  # Kinect CSV joint order
+    retarget: dict = None          # robot marker -> capture marker, for retargeting
 
     @property
     def markers(self) -> tuple[str, ...]:
@@ -36,6 +37,7 @@ class SkeletonMap:
             seen.update(dict.fromkeys(self.subsets[s]))
         seen.update(dict.fromkeys(self.end_effectors))
         seen.update(dict.fromkeys(self.registration))
+        seen.update(dict.fromkeys((self.retarget or {}).values()))
         return tuple(seen)
 
     def to_subject_frame(self, positions: np.ndarray) -> np.ndarray:
@@ -100,7 +102,16 @@ def load_skeleton_map(name_or_path: str | Path) -> SkeletonMap:
         subsets={s: tuple(map(str, subsets[s])) for s in SUBSETS},
         end_effectors=tuple(map(str, effectors)), registration=registration,
         columns=tuple(map(str, doc.get("columns", ()))),
+        retarget=_retarget_section(path, doc.get("retarget")),
     )
+
+
+def _retarget_section(path, section) -> dict:
+    if section is None:
+        return {}
+    if not isinstance(section, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in section.items()):
+        raise MocapError(path, "key 'retarget' maps robot markers to capture markers (strings)")
+    return dict(section)
 
 
 def shipped_maps() -> list[SkeletonMap]:

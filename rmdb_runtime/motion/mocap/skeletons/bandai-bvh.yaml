@@ -14,3 +14,13 @@ registration:
   Head: {robot: head, weight: 1.0}
   UpperArm_L: {robot: shoulder_l, weight: 2.0}
   UpperArm_R: {robot: shoulder_r, weight: 2.0}
+retarget:                # robot marker -> capture marker (directions drive the robot's joints)
+  pelvis: Hips
+  neck: Neck
+  head: Head_end
+  shoulder_l: UpperArm_L
+  elbow_l: LowerArm_L
+  wrist_l: Hand_L
+  shoulder_r: UpperArm_R
+  elbow_r: LowerArm_R
+  wrist_r: Hand_R

@@ -20,3 +20,13 @@ registration:
   Head: {robot: head, weight: 1.0}
   ShoulderLeft: {robot: shoulder_l, weight: 2.0}
   ShoulderRight: {robot: shoulder_r, weight: 2.0}
+retarget:
+  pelvis: HipCenter
+  neck: ShoulderCenter
+  head: Head
+  shoulder_l: ShoulderLeft
+  elbow_l: ElbowLeft
+  wrist_l: WristLeft
+  shoulder_r: ShoulderRight
+  elbow_r: ElbowRight
+  wrist_r: WristRight

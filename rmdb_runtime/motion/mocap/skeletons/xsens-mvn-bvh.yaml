@@ -13,3 +13,13 @@ registration:
   Head: {robot: head, weight: 1.0}
   LeftShoulder: {robot: shoulder_l, weight: 2.0}
   RightShoulder: {robot: shoulder_r, weight: 2.0}
+retarget:
+  pelvis: Hips
+  neck: Neck
+  head: Head_end
+  shoulder_l: LeftShoulder
+  elbow_l: LeftElbow
+  wrist_l: LeftWrist
+  shoulder_r: RightShoulder
+  elbow_r: RightElbow
+  wrist_r: RightWrist

@@ -1,0 +1,132 @@
+"""Retargeting (thesis 3.4, appendix A): human marker trajectories -> robot joint trajectories.
+
+The capture is first registered onto the robot (appendix A, `mocap/registration.py`). Then,
+per frame and batched over all frames, damped-least-squares inverse kinematics on the robot
+model matches the robot's markers to targets built from the human's *directions* and the
+robot's own segment lengths, so a tall subject and a short one drive the robot alike (arm
+length normalised):
+  torso  pelvis->neck direction        (torso_pitch, torso_roll)
+  head   neck->head direction          (neck_pitch, neck_roll)
+  arms   shoulder->elbow, elbow->wrist (shoulder pitch/roll/yaw, elbow) per side
+Solutions stay inside the joint limits; frames are solved from neutral, smoothed over time,
+and refined from the smoothed result, so the trajectory is continuous. The residual (metres
+at the elbows and wrists after normalisation) rejects captures the robot cannot follow.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..robot.kinematics import marker_positions
+from .mocap.marker_sequence import MarkerSequence
+
+CHAINS = (  # (robot joints, (from marker, to marker) segments whose direction they follow)
+    (("torso_pitch", "torso_roll"), (("pelvis", "neck"),)),
+    (("neck_pitch", "neck_roll"), (("neck", "head"),)),
+    (("shoulder_pitch_l", "shoulder_roll_l", "shoulder_yaw_l", "elbow_l"),
+     (("shoulder_l", "elbow_l"), ("elbow_l", "wrist_l"))),
+    (("shoulder_pitch_r", "shoulder_roll_r", "shoulder_yaw_r", "elbow_r"),
+     (("shoulder_r", "elbow_r"), ("elbow_r", "wrist_r"))),
+)
+REQUIRED = ("pelvis", "neck", "head", "shoulder_l", "elbow_l", "wrist_l", "shoulder_r", "elbow_r", "wrist_r")
+FD_STEP_RAD = 1e-4
+DAMPING = 1e-3
+SMOOTH_FRAMES = 5
+
+
+@dataclass
+class Retargeted:
+    q: np.ndarray              # (T, 42) channel frames, unlisted channels at neutral
+    error_m: np.ndarray        # (T,) RMS elbow/wrist residual after normalisation
+    rate_hz: float
+
+    @property
+    def mean_error_m(self) -> float:
+        return float(np.nanmean(self.error_m))
+
+
+def _marker_index(robot) -> dict[str, int]:
+    return {name: k for k, (name, _f, _o) in enumerate(robot.markers)}
+
+
+def _ik(robot, q, joints, names, targets, iters=25):
+    """Batched damped least squares: move `joints` so markers `names` reach targets (N, M, 3)."""
+    idx = robot.indices(joints)
+    mi = _marker_index(robot)
+    cols = [mi[n] for n in names]
+    lo, hi = robot.lower[idx], robot.upper[idx]
+    n = q.shape[0]
+    eye = np.eye(len(idx))[None]
+    for _ in range(iters):
+        m = marker_positions(robot, q)[:, cols]                      # (N, M, 3)
+        r = (targets - m).reshape(n, -1)
+        if np.abs(r).max() < 1e-6:
+            break
+        jac = np.empty((n, r.shape[1], len(idx)))
+        for j, c in enumerate(idx):
+            qp = q.copy()
+            qp[:, c] += FD_STEP_RAD
+            jac[:, :, j] = (marker_positions(robot, qp)[:, cols] - m).reshape(n, -1) / FD_STEP_RAD
+        jt = np.transpose(jac, (0, 2, 1))
+        dq = np.linalg.solve(jt @ jac + DAMPING * eye, (jt @ r[:, :, None]))[:, :, 0]
+        q[:, idx] = np.clip(q[:, idx] + dq, lo, hi)
+    return q
+
+
+def _smooth(x: np.ndarray, k: int) -> np.ndarray:
+    if k <= 1 or len(x) < k:
+        return x
+    pad = k // 2
+    xp = np.pad(x, ((pad, pad), (0, 0)), mode="edge")
+    kernel = np.ones(k) / k
+    return np.stack([np.convolve(xp[:, c], kernel, mode="valid") for c in range(x.shape[1])], axis=1)
+
+
+def retarget(seq: MarkerSequence, robot, correspondences: dict[str, str]) -> Retargeted:
+    """`correspondences` maps each robot marker of REQUIRED to a marker of the capture."""
+    missing = [m for m in REQUIRED if m not in correspondences]
+    if missing:
+        raise ValueError(f"retargeting needs capture markers for {missing}")
+    human = {m: seq.positions_m[:, seq.index(correspondences[m])] for m in REQUIRED}
+    ok = np.all([np.isfinite(v).all(axis=1) for v in human.values()], axis=0)
+    t = len(ok)
+    mi = _marker_index(robot)
+    q = np.repeat(robot.neutral[None], t, axis=0)
+    err = np.full(t, np.nan)
+    if not ok.any():
+        return Retargeted(q, err, seq.rate_hz)
+    qv = q[ok]
+    for stage in range(2):
+        for joints, segments in CHAINS:
+            names, targets = [], []
+            base = marker_positions(robot, qv)
+            for a, b in segments:
+                names.append(b)
+                length = np.linalg.norm(marker_positions(robot, robot.neutral[None])[0, mi[b]]
+                                        - marker_positions(robot, robot.neutral[None])[0, mi[a]])
+                d = human[b][ok] - human[a][ok]
+                d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
+                start = base[:, mi[a]] if not targets else targets[-1]
+                targets.append(start + length * d)
+            qv = _ik(robot, qv, joints, names, np.stack(targets, axis=1))
+        if stage == 0:       # continuity: smooth the independent per-frame solutions, refine
+            qv = _smooth(qv, SMOOTH_FRAMES)
+            qv = np.clip(qv, robot.lower, robot.upper)
+    q[ok] = qv
+    # residual at the elbows and wrists against the normalised targets
+    res = []
+    m = marker_positions(robot, qv)
+    for _joints, segments in CHAINS[2:]:
+        start = m[:, mi[segments[0][0]]]
+        for a, b in segments:
+            length = np.linalg.norm(marker_positions(robot, robot.neutral[None])[0, mi[b]]
+                                    - marker_positions(robot, robot.neutral[None])[0, mi[a]])
+            d = human[b][ok] - human[a][ok]
+            d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
+            target = start + length * d
+            res.append(np.linalg.norm(m[:, mi[b]] - target, axis=1))
+            start = target
+    err[ok] = np.sqrt(np.mean(np.square(res), axis=0))
+    return Retargeted(q, err, seq.rate_hz)
