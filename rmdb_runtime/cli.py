@@ -297,6 +297,10 @@ def cmd_bench(args) -> int:
     elif args.bench_cmd == "transitions":
         from .bench.transitions_bench import run as bench
         result = bench(trials=args.trials, seed=args.seed, ompl=not args.no_ompl, config_path=args.config)
+    elif args.bench_cmd == "precision":
+        from .bench.precision_bench import run as bench
+        ns = [int(x) for x in args.n.split(",")] if args.n else None
+        result = bench(args.gesture, ns, args.samples, args.seed, config_path=args.config)
     elif args.bench_cmd == "soak":
         from .bench.soak_bench import run as bench
         result = bench(hours=args.hours, seed=args.seed, config_path=args.config)
@@ -609,6 +613,12 @@ def build_parser() -> argparse.ArgumentParser:
     bt.add_argument("--seed", type=int, default=0)
     bt.add_argument("--no-ompl", action="store_true", help="skip the OMPL RRTConnect comparison")
     bt.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    bp = bsub.add_parser("precision", help="thesis 4.2: synthesis error against the number of examples")
+    bp.add_argument("--gesture", default="GAZE", choices=["GAZE", "POINT"])
+    bp.add_argument("--n", help="example counts, comma-separated (GAZE: 6,8,14)")
+    bp.add_argument("--samples", type=int, default=1000)
+    bp.add_argument("--seed", type=int, default=0)
+    bp.add_argument("--json", nargs="?", const="-", metavar="OUT")
     bk = bsub.add_parser("soak", help="simulated hours of random multi-party talk, every frame checked")
     bk.add_argument("--hours", type=float, default=1.0, help="simulated hours")
     bk.add_argument("--seed", type=int, default=0)

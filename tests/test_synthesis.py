@@ -30,3 +30,12 @@ def test_synthesis_at_an_examples_own_parameter_reproduces_it():
     ex.c = None                       # c from the grid spacing: every example contributes
     w = ex.weights(np.array([0.125, 0.0]))
     assert w.min() > 0 and w[0] == pytest.approx(w[3]) and w[0] == w.max()
+
+
+def test_gaze_precision_improves_with_more_examples_and_meets_the_thesis_tolerance():
+    from rmdb_runtime.bench.precision_bench import run
+
+    r = run("GAZE", samples=300)
+    errs = [r["n"][k]["mean_error_rad"] for k in ("6", "8", "14")]
+    assert errs[0] > errs[1] > errs[2]          # 4.2.2: denser examples, smaller error
+    assert errs[0] <= 0.2                       # the thesis' tolerance at n = 6

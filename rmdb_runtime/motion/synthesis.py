@@ -3,9 +3,10 @@ Welsch-weighted blend of its time-aligned examples (eq. 3.10).
 
     w_i = exp(-D(p~, p_i)^2 / c) / sum_j exp(-D(p~, p_j)^2 / c)
 
-D is the Euclidean distance between parameter vectors after scaling each parameter by its
-range (metres and radians would not mix otherwise); c is set from the examples' spacing so
-that an example half a grid step away weighs about a third of the nearest one, unless given.
+D is the Euclidean distance between parameter vectors measured in grid steps: each parameter
+is divided by the examples' typical spacing along it (metres and radians would not mix
+otherwise, and a parameter sampled twice as densely must not weigh twice as little); c is then
+in steps squared, `DEFAULT_C_STEPS2` unless given, so neighbours one step away still blend in.
 Examples are aligned beforehand (dynamic time warping, `dtw.py`) so the blend does not
 average a stroke with a pause.
 """
@@ -23,6 +24,22 @@ def welsch_weights(target: np.ndarray, params: np.ndarray, c: float) -> np.ndarr
     z = -(d2 - d2.min()) / c                 # shifted: the same weights, no underflow
     w = np.exp(z)
     return w / w.sum()
+
+
+DEFAULT_C_STEPS2 = 0.35
+
+
+def spacing(params: np.ndarray, fallback: np.ndarray) -> np.ndarray:
+    """Typical spacing of the examples along each parameter: the median gap between their
+    distinct values, where values closer than 5 % of the spread count as one (measured
+    parameters of one grid row differ a little); `fallback` where a parameter barely varies."""
+    out = np.empty(params.shape[1])
+    for k in range(params.shape[1]):
+        v = np.sort(params[:, k])
+        gaps = np.diff(v)
+        gaps = gaps[gaps > 0.05 * max(v[-1] - v[0], 1e-12)]
+        out[k] = np.median(gaps) if gaps.size else fallback[k]
+    return np.maximum(out, 1e-12)
 
 
 def default_c(params: np.ndarray) -> float:
@@ -51,11 +68,13 @@ class ExampleSet:
     c: float | None = None
 
     def _scaled(self, p: np.ndarray) -> np.ndarray:
-        return (p - self.param_lower) / np.maximum(self.param_upper - self.param_lower, 1e-12)
+        if not hasattr(self, "_step"):
+            self._step = spacing(self.params, np.maximum(self.param_upper - self.param_lower, 1e-12))
+        return p / self._step
 
     def weights(self, target: np.ndarray) -> np.ndarray:
         sp = self._scaled(self.params)
-        c = self.c if self.c is not None else default_c(sp)
+        c = self.c if self.c is not None else DEFAULT_C_STEPS2
         return welsch_weights(self._scaled(np.asarray(target, dtype=float)), sp, c)
 
     def synthesize(self, target: np.ndarray) -> np.ndarray:
