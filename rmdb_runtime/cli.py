@@ -354,6 +354,28 @@ def cmd_db(args) -> int:
         result = _db_retarget(args)
         _emit_json(result, args.json or "-")
         return 0
+    if args.db_cmd in ("build", "info"):
+        from .config import load_config
+        from .motion import database, db_build
+
+        if args.db_cmd == "info":
+            result = database.info(args.directory)
+            if not args.json:
+                for name, g in result.items():
+                    ranges = ", ".join(f"{k} [{a:.2f}, {b:.2f}]" for k, (a, b) in g["parameters"].items())
+                    print(f"{name:<16} {g['examples']:3d} examples, {g['frames']:4d} frames  {g['origin']:<9} {ranges}")
+                return 0
+        else:
+            from .gesture_library import GestureLibrary
+            from .robot import load_description
+
+            cfg = load_config(args.config)
+            robot = load_description(cfg.robot_description)
+            lib = GestureLibrary(robot, cfg.gestures_directory, cfg.executor.rate_hz)
+            result = db_build.build(args.out, args.data, robot, lib,
+                                    progress=lambda m: print(m, file=sys.stderr))
+        _emit_json(result, args.json or "-")
+        return 0
     if args.db_cmd == "evaluate":
         result = c.cmd_evaluate(args.data, args.persons, args.method, args.queries_per_gesture,
                                 args.seed, refine=not args.no_refine, k_m=args.k_m, k_a=args.k_a,
@@ -590,6 +612,15 @@ def build_parser() -> argparse.ArgumentParser:
     dq.add_argument("--method", default="bomf", choices=["bomf", "matchweb-p", "matchweb-f", "bof-p"])
     dq.add_argument("--no-refine", action="store_true")
     dq.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    dbb = dbsub.add_parser("build", help="the motion database from captures and authored keyframes")
+    dbb.add_argument("--out", required=True)
+    dbb.add_argument("--data", default=str(Path(os.environ.get(
+        "RMDB_SHARED_DATA", Path(__file__).resolve().parents[1].parent / "shared" / "data"))),
+        help="capture root with bandai/ (default: ../shared/data)")
+    dbb.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    dbi = dbsub.add_parser("info", help="gestures, example counts, parameter ranges, sources")
+    dbi.add_argument("directory", nargs="?", default="database/motion")
+    dbi.add_argument("--json", nargs="?", const="-", metavar="OUT")
     dr = dbsub.add_parser("retarget", help="a capture onto the robot's joints (IK, arm length normalised)")
     dr.add_argument("capture", help="FORMAT:FILE or a .bvh/.csv/.c3d path")
     dr.add_argument("--skeleton", help="skeleton mapping name or file (default: guessed)")

@@ -1,0 +1,128 @@
+attribution: 'Captured gestures are derived from the Bandai-Namco-Research-Motiondataset
+  (Kobayashi et al. 2023), CC BY-NC 4.0: non-commercial use only, with attribution.'
+gestures:
+  BOW:
+    data: Bandai-Namco-Research-Motiondataset (CC BY-NC 4.0)
+    examples: 12
+    found_spans_with_the_label: 9/12
+    reference: dataset-1_bow_active_001.bvh
+    source: captures
+  BYEBYE:
+    examples: 10
+    file: database/gestures/BYEBYE.yaml
+    source: authored keyframes
+    varied:
+    - amplitude
+    - speed
+  BYEBYE_BOTH:
+    data: Bandai-Namco-Research-Motiondataset (CC BY-NC 4.0)
+    examples: 12
+    found_spans_with_the_label: 11/12
+    reference: dataset-2_wave-both-hands_active_001.bvh
+    source: captures
+  FLEX_MUSCLE:
+    examples: 16
+    file: database/gestures/FLEX_MUSCLE.yaml
+    source: authored keyframes
+    varied:
+    - phi
+    - theta
+  GAZE:
+    examples: 16
+    file: database/gestures/GAZE.yaml
+    source: authored keyframes
+    varied:
+    - phi
+    - theta
+  LOOK_AT_CLOCK:
+    examples: 10
+    file: database/gestures/LOOK_AT_CLOCK.yaml
+    source: authored keyframes
+    varied:
+    - speed
+  'NO':
+    examples: 10
+    file: database/gestures/NO.yaml
+    source: authored keyframes
+    varied:
+    - amplitude
+    - speed
+  POINT:
+    examples: 27
+    file: database/gestures/POINT.yaml
+    source: authored keyframes
+    varied:
+    - x
+    - y
+    - z
+  POINT_AT_MYSELF:
+    examples: 10
+    file: database/gestures/POINT_AT_MYSELF.yaml
+    source: authored keyframes
+    varied:
+    - speed
+  PUNCH:
+    examples: 27
+    file: database/gestures/PUNCH.yaml
+    source: authored keyframes
+    varied:
+    - x
+    - y
+    - z
+  SHAKE:
+    examples: 10
+    file: database/gestures/SHAKE.yaml
+    source: authored keyframes
+    varied:
+    - amplitude
+    - speed
+  SHAKE_BOTH:
+    examples: 27
+    file: database/gestures/SHAKE_BOTH.yaml
+    source: authored keyframes
+    varied:
+    - phi
+    - theta
+    - l
+  SHAKE_NECK:
+    examples: 10
+    file: database/gestures/SHAKE_NECK.yaml
+    source: authored keyframes
+    varied:
+    - amplitude
+    - speed
+  SPREAD_BOTH:
+    examples: 10
+    file: database/gestures/SPREAD_BOTH.yaml
+    source: authored keyframes
+    varied:
+    - amplitude
+    - speed
+  SWING:
+    examples: 10
+    file: database/gestures/SWING.yaml
+    source: authored keyframes
+    varied:
+    - amplitude
+    - speed
+  SWING_BOTH:
+    examples: 10
+    file: database/gestures/SWING_BOTH.yaml
+    source: authored keyframes
+    varied:
+    - amplitude
+    - speed
+  THINK:
+    examples: 10
+    file: database/gestures/THINK.yaml
+    source: authored keyframes
+    varied:
+    - speed
+  'YES':
+    examples: 10
+    file: database/gestures/YES.yaml
+    source: authored keyframes
+    varied:
+    - amplitude
+    - speed
+skipped_captures: []

@@ -1,0 +1,191 @@
+"""`rmdb db build`: the motion database from captures and authored keyframes (thesis 3.4).
+
+Captured gestures: a labelled reference clip per gesture is searched for in every capture
+with the classification pipeline (Bag-of-motion-features, then DP refinement, which also trims
+each found span to the gesture), the best spans are retargeted onto the robot, aligned to the
+reference by DTW, and their key pose marked. Labels are used only to pick the reference and to
+report how many found spans carry the gesture's label.
+
+Authored gestures: the keyframe files under database/gestures rendered with variations (a grid
+over the gesture's Table 3.2 parameters, else amplitude and timing), aligned by DTW; each
+example's parameter is measured at its key pose by forward kinematics (GAZE: where the eyes
+look; POINT, PUNCH: the hand's position; SHAKE_BOTH: the distance between the hands).
+Deterministic: files are taken in sorted order and nothing is random.
+"""
+
+from __future__ import annotations
+
+import itertools
+import re
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import RmdbError
+from .database import GestureEntry, save_entry, write_provenance
+from .dtw import warp_to
+
+CAPTURED = {"BOW": "bow", "BYEBYE_BOTH": "wave-both-hands"}   # gesture -> Bandai content label
+EXAMPLES_PER_CAPTURED = 12
+MIN_EXAMPLES = 10
+VARIATION_KNOBS = ("amplitude", "speed")
+_LABEL = re.compile(r"dataset-\d+_([a-z-]+)_")
+
+
+ATTRIBUTION = """# Attribution
+
+The gestures marked `source: captures` in provenance.yaml (BOW, BYEBYE_BOTH) are derived from
+the Bandai-Namco-Research-Motiondataset (Kobayashi et al., "A Motion Matching-based Framework
+for Controllable Gesture Synthesis from Speech", arXiv 2306.08861, 2023), licensed under
+Creative Commons Attribution-NonCommercial 4.0 International (CC BY-NC 4.0):
+https://creativecommons.org/licenses/by-nc/4.0/ . The derived joint trajectories may be used
+for non-commercial purposes only, with this attribution kept beside them. The other gestures
+are rendered from this project's own keyframe files under database/gestures/.
+"""
+
+
+def _label(path: str) -> str:
+    m = _LABEL.search(Path(path).name)
+    return m.group(1) if m else ""
+
+
+def _key_frame(frames: np.ndarray) -> int:
+    """The key pose: the frame furthest from the start pose (the bow's depth, the wave's top)."""
+    return int(np.argmax(np.linalg.norm(frames - frames[0], axis=1)))
+
+
+def build_captured(robot, data_dir: Path, progress=print) -> tuple[list[GestureEntry], dict, list]:
+    from .classify.retrieval import MotionIndex, RetrievalConfig
+    from .mocap.load import LoadOptions, load_directory
+    from .mocap.skeleton_map import load_skeleton_map
+    from .retarget import CHAINS, retarget
+
+    seqs, skipped = [], []
+    for sub in ("set1", "set2"):
+        d = data_dir / "bandai" / sub
+        if d.is_dir():
+            loaded = load_directory(d, "bvh", LoadOptions())
+            seqs += loaded.sequences
+            skipped += loaded.skipped
+    if not seqs:
+        raise RmdbError(f"{data_dir}/bandai: no captures to build from")
+    mapping = load_skeleton_map("bandai-bvh")
+    index = MotionIndex("bomf", RetrievalConfig()).build(seqs)
+    joints = [j for chain, _ in CHAINS for j in chain]
+    ch = robot.indices(joints)
+    entries, prov = [], {}
+    for gesture, label in CAPTURED.items():
+        refs = [k for k, s in enumerate(seqs) if _label(s.source) == label]
+        if not refs:
+            continue
+        ref = seqs[refs[0]]
+        spans = index.query(index.query_features(ref, 0, ref.n_frames), top=EXAMPLES_PER_CAPTURED)
+        examples, sources, labelled = [], [], 0
+        ref_q = retarget(ref, robot, mapping.retarget).q[:, ch]
+        for sp in spans:
+            seq = seqs[sp.recording]
+            part = seq.with_positions(seq.positions_m[sp.start:sp.stop])
+            q = retarget(part, robot, mapping.retarget).q[:, ch]
+            examples.append(warp_to(ref_q, q))
+            sources.append(f"{Path(seq.source).name}@{sp.start / seq.rate_hz:.2f}-{sp.stop / seq.rate_hz:.2f}s")
+            labelled += _label(seq.source) == label
+        frames = np.array(examples)
+        entries.append(GestureEntry(gesture, tuple(joints), frames, _key_frame(frames.mean(axis=0)),
+                                    np.zeros((len(frames), 0)), (), tuple(sources), ref.rate_hz, "captures"))
+        prov[gesture] = {"source": "captures", "reference": Path(ref.source).name, "examples": len(frames),
+                         "found_spans_with_the_label": f"{labelled}/{len(frames)}",
+                         "data": "Bandai-Namco-Research-Motiondataset (CC BY-NC 4.0)"}
+        progress(f"{gesture}: {len(frames)} examples from captures ({labelled} labelled {label!r})")
+    return entries, prov, skipped
+
+
+def _variations(g) -> tuple[list[dict], tuple[str, ...]]:
+    """Parameter sets for the authored gesture g: a grid over its Table 3.2 parameters, else
+    over amplitude and timing; at least MIN_EXAMPLES."""
+    params = {k: p for k, p in g.parameters.items() if k not in ("speed", "side", "repeats", "alpha", "amplitude")}
+    if g.name in ("POINT", "PUNCH"):
+        params = {k: p for k, p in params.items() if k in ("x", "y", "z")}
+    if params:
+        per = max(2, int(np.ceil(MIN_EXAMPLES ** (1.0 / len(params)))))
+        axes = {k: np.linspace(p.lower + 0.1 * (p.upper - p.lower), p.upper - 0.1 * (p.upper - p.lower), per)
+                for k, p in params.items()}
+        combos = [dict(zip(axes, vals)) for vals in itertools.product(*axes.values())]
+        return [{k: float(v) for k, v in c.items()} for c in combos], tuple(axes)
+    knobs = [k for k in VARIATION_KNOBS if k in g.parameters]
+    if "amplitude" in knobs:
+        a = g.parameters["amplitude"]
+        amps = np.linspace(max(a.lower, 0.7 * a.default), min(a.upper, 1.2 * a.default), 5)
+        speeds = [0.9, 1.1] if "speed" in knobs else [None]
+        combos = [{"amplitude": float(x), **({"speed": s} if s else {})} for x in amps for s in speeds]
+    else:
+        combos = [{"speed": float(s)} for s in np.linspace(0.8, 1.25, MIN_EXAMPLES)] if "speed" in knobs else [{}]
+    return combos, tuple(k for k in ("amplitude", "speed") if combos and k in combos[0])
+
+
+def _measure(robot, name: str, q: np.ndarray) -> np.ndarray | None:
+    """Table 3.2 parameter of key poses (N, 42) by forward kinematics."""
+    from ..bench.precision_bench import gaze_direction
+    from ..robot.kinematics import marker
+
+    if name == "GAZE":
+        return gaze_direction(robot, q)
+    if name in ("POINT", "PUNCH"):
+        left, right = marker(robot, q, "hand_l"), marker(robot, q, "hand_r")
+        moved_l = np.linalg.norm(left - marker(robot, robot.neutral[None], "hand_l"), axis=1)
+        moved_r = np.linalg.norm(right - marker(robot, robot.neutral[None], "hand_r"), axis=1)
+        return np.where((moved_l >= moved_r)[:, None], left, right)
+    if name == "SHAKE_BOTH":
+        return np.linalg.norm(marker(robot, q, "hand_l") - marker(robot, q, "hand_r"), axis=1)[:, None]
+    return None
+
+
+def build_authored(robot, library, skip=(), progress=print) -> tuple[list[GestureEntry], dict]:
+    entries, prov = [], {}
+    for name in library.names():
+        if name in skip:
+            continue
+        g = library.gestures[name]
+        combos, knob_names = _variations(g)
+        ref = library.synthesize(name, {})
+        rendered = [library.synthesize(name, c) for c in combos]
+        frames = np.array([warp_to(ref.positions, r.positions) for r in rendered])
+        key = ref.key_frames[0] if ref.key_frames else _key_frame(ref.positions)
+        q = np.repeat(robot.neutral[None], len(frames), axis=0)
+        q[:, ref.channels] = frames[:, key]
+        measured = _measure(robot, name, q)
+        if measured is not None:
+            params, pnames = measured, {"GAZE": ("phi", "theta"), "SHAKE_BOTH": ("l",)}.get(name, ("x", "y", "z"))
+        else:
+            params = np.array([[c.get(k, np.nan) for k in knob_names] for c in combos]).reshape(len(combos), -1)
+            pnames = tuple(f"variation_{k}" for k in knob_names)
+        sources = tuple(f"{g.path.name} " + ", ".join(f"{k}={v:.3f}" for k, v in c.items()) for c in combos)
+        entries.append(GestureEntry(name, tuple(robot.channels[c].name for c in ref.channels), frames, key,
+                                    params, pnames, sources, ref.rate_hz, "authored"))
+        prov[name] = {"source": "authored keyframes", "file": f"database/gestures/{g.path.name}",
+                      "examples": len(frames), "varied": list(combos[0].keys()) if combos else []}
+        progress(f"{name}: {len(frames)} authored examples")
+    return entries, prov
+
+
+def build(out_dir: str | Path, data_dir: str | Path | None, robot, library, progress=print) -> dict:
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    entries, prov, skipped = [], {}, []
+    if data_dir is not None and (Path(data_dir) / "bandai").is_dir():
+        e, p, skipped = build_captured(robot, Path(data_dir), progress)
+        entries += e
+        prov.update(p)
+    e, p = build_authored(robot, library, skip={x.name for x in entries}, progress=progress)
+    entries += e
+    prov.update(p)
+    for entry in entries:
+        save_entry(out, entry)
+    write_provenance(out, {"gestures": prov, "skipped_captures": [{"file": f, "reason": r} for f, r in skipped],
+                           "attribution": "Captured gestures are derived from the Bandai-Namco-Research-"
+                                          "Motiondataset (Kobayashi et al. 2023), CC BY-NC 4.0: "
+                                          "non-commercial use only, with attribution."})
+    from ..atomic import atomic_write_text
+
+    atomic_write_text(out / "ATTRIBUTION.md", ATTRIBUTION)
+    return {"out": str(out), "gestures": {e.name: e.n_examples for e in entries},
+            "skipped": len(skipped)}

@@ -1,0 +1,69 @@
+"""The shipped motion database and its builder."""
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+
+from rmdb_runtime.motion.database import load_database
+from rmdb_runtime.motion.synthesis import ExampleSet
+
+from conftest import REPO, rmdb
+
+DB = REPO / "database" / "motion"
+
+
+def test_shipped_database_has_every_gesture_with_ten_examples_and_its_provenance():
+    db = load_database(DB)                          # np.load(allow_pickle=False) throughout
+    names = {p.stem for p in (REPO / "database" / "gestures").glob("*.yaml")}
+    assert set(db) == names and len(db) == 18
+    assert all(e.n_examples >= 10 for e in db.values())
+    prov = yaml.safe_load((DB / "provenance.yaml").read_text())
+    assert prov["gestures"]["BOW"]["source"] == "captures"
+    assert "CC BY-NC 4.0" in (DB / "ATTRIBUTION.md").read_text()
+    assert all(np.isfinite(e.frames).all() for e in db.values())
+    gaze = db["GAZE"]
+    assert gaze.param_names == ("phi", "theta") and gaze.params[:, 0].min() < -0.5 < 0.5 < gaze.params[:, 0].max()
+
+
+def test_synthesis_from_the_database_reproduces_an_example_at_its_own_parameter(robot):
+    e = load_database(DB)["POINT"]
+    ex = ExampleSet("POINT", np.arange(len(e.channels)), e.frames, e.key_frame, e.params, e.param_names,
+                    e.params.min(axis=0), e.params.max(axis=0), c=1e-3)
+    k = 13
+    assert np.abs(ex.synthesize(e.params[k]) - e.frames[k]).max() < 1e-3
+
+
+def test_authored_build_is_deterministic_and_measures_parameters_by_kinematics(robot, tmp_path):
+    from rmdb_runtime.gesture_library import GestureLibrary
+    from rmdb_runtime.motion.db_build import build_authored
+
+    lib = GestureLibrary(robot, REPO / "database" / "gestures", 30.0)
+    skip = set(lib.names()) - {"GAZE", "SHAKE_BOTH"}
+    a, _ = build_authored(robot, lib, skip=skip, progress=lambda m: None)
+    b, _ = build_authored(robot, lib, skip=skip, progress=lambda m: None)
+    for x, y in zip(a, b):
+        assert np.array_equal(x.frames, y.frames) and np.array_equal(x.params, y.params)
+    shake = next(e for e in a if e.name == "SHAKE_BOTH")
+    assert shake.param_names == ("l",) and 0.3 < shake.params.min() < shake.params.max() < 1.3
+
+
+@pytest.mark.data
+def test_captured_gestures_are_found_by_the_classifier_and_retargeted(robot, shared_data):
+    from rmdb_runtime.motion.db_build import build_captured
+
+    entries, prov, skipped = build_captured(robot, shared_data, progress=lambda m: None)
+    bow = next(e for e in entries if e.name == "BOW")
+    assert bow.n_examples >= 10
+    hits, total = map(int, prov["BOW"]["found_spans_with_the_label"].split("/"))
+    assert hits >= 0.6 * total                      # most found spans are labelled bows
+    pitch = bow.frames[:, :, list(bow.channels).index("torso_pitch")]
+    assert np.median(pitch.max(axis=1) - pitch[:, 0]) > 0.2     # the examples bow
+
+
+def test_cli_db_info_lists_the_shipped_database():
+    r = rmdb("db", "info", str(DB), "--json", "-")
+    assert r.returncode == 0, r.stderr
+    info = json.loads(r.stdout)
+    assert info["BOW"]["origin"] == "captures" and info["GAZE"]["examples"] >= 10
