@@ -297,6 +297,9 @@ def cmd_bench(args) -> int:
     elif args.bench_cmd == "transitions":
         from .bench.transitions_bench import run as bench
         result = bench(trials=args.trials, seed=args.seed, ompl=not args.no_ompl, config_path=args.config)
+    elif args.bench_cmd == "synthesis":
+        from .bench.synthesis_bench import run as bench
+        result = bench(args.database)
     elif args.bench_cmd == "precision":
         from .bench.precision_bench import run as bench
         ns = [int(x) for x in args.n.split(",")] if args.n else None
@@ -644,6 +647,9 @@ def build_parser() -> argparse.ArgumentParser:
     bt.add_argument("--seed", type=int, default=0)
     bt.add_argument("--no-ompl", action="store_true", help="skip the OMPL RRTConnect comparison")
     bt.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    bsy = bsub.add_parser("synthesis", help="eq. 3.10 synthesis time per gesture from the motion database")
+    bsy.add_argument("--database", help="database directory (default: database/motion)")
+    bsy.add_argument("--json", nargs="?", const="-", metavar="OUT")
     bp = bsub.add_parser("precision", help="thesis 4.2: synthesis error against the number of examples")
     bp.add_argument("--gesture", default="GAZE", choices=["GAZE", "POINT"])
     bp.add_argument("--n", help="example counts, comma-separated (GAZE: 6,8,14)")

@@ -67,3 +67,11 @@ def test_cli_db_info_lists_the_shipped_database():
     assert r.returncode == 0, r.stderr
     info = json.loads(r.stdout)
     assert info["BOW"]["origin"] == "captures" and info["GAZE"]["examples"] >= 10
+
+
+def test_synthesis_benchmark_reports_every_gesture():
+    from rmdb_runtime.bench.synthesis_bench import run
+
+    r = run(repeats=20)
+    assert len(r["gestures"]) == 18
+    assert all(g["ms_p50"] > 0 and g["ms_p99_26dof"] > 0 for g in r["gestures"].values())
