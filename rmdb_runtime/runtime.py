@@ -11,6 +11,7 @@ during the ease holds at once.
 from __future__ import annotations
 
 import asyncio
+import gc
 import logging
 import os
 import signal
@@ -128,6 +129,10 @@ class Runtime:
                                  self.config.rules.fallback_sentence)
         self.driver.open()
         self.driver.warm_up()  # numba kernels compile (or load from cache) before the first tick
+        # everything built so far lives as long as the daemon: keep it out of the collector's
+        # full passes, which otherwise scan it all inside some unlucky tick
+        gc.collect()
+        gc.freeze()
         try:
             await self.control.start()
             async with asyncio.TaskGroup() as tg:

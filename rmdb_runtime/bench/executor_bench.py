@@ -105,6 +105,10 @@ async def _measure(seconds: float, config_path) -> dict:
     ex = Executor(robot, driver, clock, cfg.executor, planner, remote)
     library = GestureLibrary(robot, cfg.gestures_directory, cfg.executor.rate_hz)
     ex.tick()  # warm up numba and numpy paths before timing
+    import gc
+
+    gc.collect()
+    gc.freeze()   # as the daemon does after start-up
     period = ex.period_s
     bare_late, bare_missed = [], 0
     ex_late, ex_comp, ex_missed, interrupts = [], [], 0, 0
