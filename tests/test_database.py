@@ -75,3 +75,11 @@ def test_synthesis_benchmark_reports_every_gesture():
     r = run(repeats=20)
     assert len(r["gestures"]) == 18
     assert all(g["ms_p50"] > 0 and g["ms_p99_26dof"] > 0 for g in r["gestures"].values())
+
+
+def test_one_hand_gestures_are_stored_left_handed():
+    db = load_database(DB)
+    for name in ("POINT", "PUNCH", "SWING", "SHAKE", "BYEBYE", "LOOK_AT_CLOCK"):
+        arm = [c for c in db[name].channels if c.endswith(("_l", "_r"))]
+        assert arm and all(c.endswith("_l") for c in arm), name
+    assert db["POINT"].params[:, 0].min() > 0          # targets on the left hand's side

@@ -40,6 +40,7 @@ gestures:
     source: authored keyframes
     varied:
     - speed
+    - side
   'NO':
     examples: 10
     file: database/gestures/NO.yaml
@@ -55,6 +56,7 @@ gestures:
     - x
     - y
     - z
+    - side
   POINT_AT_MYSELF:
     examples: 10
     file: database/gestures/POINT_AT_MYSELF.yaml
@@ -69,6 +71,7 @@ gestures:
     - x
     - y
     - z
+    - side
   SHAKE:
     examples: 10
     file: database/gestures/SHAKE.yaml
@@ -76,6 +79,7 @@ gestures:
     varied:
     - amplitude
     - speed
+    - side
   SHAKE_BOTH:
     examples: 27
     file: database/gestures/SHAKE_BOTH.yaml
@@ -105,6 +109,7 @@ gestures:
     varied:
     - amplitude
     - speed
+    - side
   SWING_BOTH:
     examples: 10
     file: database/gestures/SWING_BOTH.yaml

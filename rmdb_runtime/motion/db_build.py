@@ -109,7 +109,14 @@ def _variations(g) -> tuple[list[dict], tuple[str, ...]]:
         per = max(2, int(np.ceil(MIN_EXAMPLES ** (1.0 / len(params)))))
         axes = {k: np.linspace(p.lower + 0.1 * (p.upper - p.lower), p.upper - 0.1 * (p.upper - p.lower), per)
                 for k, p in params.items()}
+        if g.one_hand and "x" in axes:
+            # one-hand gestures are stored for the left hand (targets on its side); synthesis
+            # mirrors them for the right (thesis 3.4.3: either hand, chosen by the target)
+            x = g.parameters["x"]
+            axes["x"] = np.linspace(0.1 * x.upper, 0.9 * x.upper, per)
         combos = [dict(zip(axes, vals)) for vals in itertools.product(*axes.values())]
+        if g.one_hand:
+            combos = [dict(c, side=1.0) for c in combos]
         return [{k: float(v) for k, v in c.items()} for c in combos], tuple(axes)
     knobs = [k for k in VARIATION_KNOBS if k in g.parameters]
     if "amplitude" in knobs:
@@ -119,6 +126,8 @@ def _variations(g) -> tuple[list[dict], tuple[str, ...]]:
         combos = [{"amplitude": float(x), **({"speed": s} if s else {})} for x in amps for s in speeds]
     else:
         combos = [{"speed": float(s)} for s in np.linspace(0.8, 1.25, MIN_EXAMPLES)] if "speed" in knobs else [{}]
+    if g.one_hand and "side" in g.parameters:
+        combos = [dict(c, side=1.0) for c in combos]
     return combos, tuple(k for k in ("amplitude", "speed") if combos and k in combos[0])
 
 
@@ -130,10 +139,7 @@ def _measure(robot, name: str, q: np.ndarray) -> np.ndarray | None:
     if name == "GAZE":
         return gaze_direction(robot, q)
     if name in ("POINT", "PUNCH"):
-        left, right = marker(robot, q, "hand_l"), marker(robot, q, "hand_r")
-        moved_l = np.linalg.norm(left - marker(robot, robot.neutral[None], "hand_l"), axis=1)
-        moved_r = np.linalg.norm(right - marker(robot, robot.neutral[None], "hand_r"), axis=1)
-        return np.where((moved_l >= moved_r)[:, None], left, right)
+        return marker(robot, q, "hand_l")          # one-hand gestures are stored left-handed
     if name == "SHAKE_BOTH":
         return np.linalg.norm(marker(robot, q, "hand_l") - marker(robot, q, "hand_r"), axis=1)[:, None]
     return None
