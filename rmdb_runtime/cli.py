@@ -431,7 +431,7 @@ def _db_retarget(args) -> dict:
     from .atomic import atomic_open
     from .config import load_config
     from .motion.mocap.load import LoadOptions, load_capture, parse_source
-    from .motion.mocap.skeleton_map import guess_map, load_skeleton_map
+    from .motion.mocap.skeleton_map import load_skeleton_map
     from .motion.retarget import retarget
     from .plots import robot_gif
     from .robot import load_description

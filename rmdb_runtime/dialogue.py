@@ -161,9 +161,6 @@ class SilentSpeech:
         self._task = asyncio.ensure_future(self.clock.sleep(prepared.duration_s))
         return start
 
-    async def say(self, sentence: str, emotion: Emotion) -> float:
-        return self.start(await self.prepare(sentence, emotion))
-
     def speaking(self) -> bool:
         return self._task is not None and not self._task.done()
 

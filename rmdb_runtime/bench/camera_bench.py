@@ -50,8 +50,6 @@ def make_video(photo: Path, out: Path, frames: int = 90) -> Path:
 
 async def _measure(seconds: float, config_path, photo: Path) -> dict:
     from ..runtime import GIL_SWITCH_INTERVAL_S
-    from ..sensors.camera import open_capture
-    from ..sensors.faces import SpeakerDetector
     import sys
 
     sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)

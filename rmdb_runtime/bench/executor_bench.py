@@ -11,10 +11,8 @@ resident memory after it has played gestures.
 from __future__ import annotations
 
 import asyncio
-import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import tempfile

@@ -17,7 +17,7 @@ from __future__ import annotations
 import itertools
 import json
 import wave
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np

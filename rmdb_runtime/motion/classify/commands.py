@@ -10,11 +10,11 @@ from pathlib import Path
 
 import numpy as np
 
-from ...errors import MocapError, RmdbError
+from ...errors import RmdbError
 from ...progress import Progress
 from ..mocap.load import LoadOptions, load_capture, load_directory, parse_source
 from .evaluation import evaluate, load_msrc12
-from .features import FACTORS, FeatureConfig, movement_spectra
+from .features import FeatureConfig, movement_spectra
 from .retrieval import METHODS, MotionIndex, RetrievalConfig
 
 _RANGE = re.compile(r"^p(\d+)-p?(\d+)$", re.IGNORECASE)
@@ -223,4 +223,4 @@ def plot_histogram(capture: str, codebook: str | None, data: str | None, out_png
 
 
 __all__ = ["cmd_evaluate", "cmd_query", "cmd_codebook", "plot_scalogram", "plot_histogram",
-           "parse_persons", "parse_methods", "parse_query", "FACTORS", "MocapError"]
+           "parse_persons", "parse_methods", "parse_query"]

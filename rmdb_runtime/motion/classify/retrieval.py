@@ -13,7 +13,7 @@ subsequence-DTW cost. Either way the result is a ranked list of spans.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numba
 import numpy as np
@@ -153,10 +153,8 @@ class MotionIndex:
         shift = max(1, int(round(cfg.shift_s * rate)))
         lengths = [int(round(w * rate)) for w in cfg.window_s]
         rows, meta = [], []
-        self.cums_ = []
         for k, r in enumerate(self.recs_):
             cum = cumulative_weights(self.bag_.weights(r.feat))
-            self.cums_.append(cum)
             valid_cum = np.concatenate([[0], np.cumsum(r.valid)])
             for length in lengths:
                 starts = np.arange(0, len(r.feat) - length + 1, shift)

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import MocapError
+from .text_values import first_non_number
 
 
 @dataclass
@@ -88,20 +89,13 @@ def parse_bvh(path: str | Path) -> BvhData:
         try:
             values[k] = [float(p) for p in parts]
         except ValueError:
-            bad = next(p for p in parts if not _is_float(p))
+            bad = first_non_number(parts)
             raise MocapError(path, f"frame {k}: {bad!r} is not a number", row + k + 1) from None
     if not np.isfinite(values).all():
         k = int(np.flatnonzero(~np.isfinite(values).all(axis=1))[0])
         raise MocapError(path, f"frame {k} holds NaN or infinite values", row + k + 1)
     return BvhData(joints, frame_time_s, values, str(path))
 
-
-def _is_float(s: str) -> bool:
-    try:
-        float(s)
-        return True
-    except ValueError:
-        return False
 
 
 def _parse_hierarchy(path, text: str) -> list[BvhJoint]:

@@ -13,9 +13,10 @@ from pathlib import Path
 import numpy as np
 
 from ...errors import MocapError
+from .text_values import first_non_number
 
 VALUES_PER_JOINT = 4
-TAG_TICKS_PER_MS = 49875.0 / 1000.0   # MSRC-12 README: us = (tick * 1000 + 49875 / 2) / 49875
+TAG_TICK_DIVISOR = 49875   # MSRC-12 README: us = (tick * 1000 + 49875 / 2) / 49875
 
 
 @dataclass
@@ -40,7 +41,7 @@ def read_kinect_csv(path: str | Path, n_joints: int) -> KinectCsv:
             try:
                 row = [float(p) for p in parts]
             except ValueError:
-                bad = next(p for p in parts if not _is_float(p))
+                bad = first_non_number(parts)
                 raise MocapError(path, f"{bad!r} is not a number", line_no) from None
             if not np.isfinite(row).all():
                 raise MocapError(path, "NaN or infinite value", line_no)
@@ -74,16 +75,9 @@ def read_tagstream(path: str | Path) -> list[tuple[float, str]]:
             if not sep:
                 raise MocapError(path, f"expected 'tick;label', got {line[:40]!r}", line_no)
             try:
-                us = (int(tick) * 1000 + 49875 // 2) // 49875
+                us = (int(tick) * 1000 + TAG_TICK_DIVISOR // 2) // TAG_TICK_DIVISOR
             except ValueError:
                 raise MocapError(path, f"bad tick {tick!r}", line_no) from None
             tags.append((us * 1e-6, label.strip()))
     return tags
 
-
-def _is_float(s: str) -> bool:
-    try:
-        float(s)
-        return True
-    except ValueError:
-        return False

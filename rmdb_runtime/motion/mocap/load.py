@@ -17,7 +17,7 @@ from .bvh import forward_kinematics, parse_bvh
 from .c3d_file import read_c3d
 from .kinect_csv import read_kinect_csv
 from .marker_sequence import MarkerSequence, fill_gaps, resample, resample_timestamps
-from .registration import TopViewTransform, register_top_view
+from .registration import register_top_view
 from .skeleton_map import SUBSETS, SkeletonMap, guess_map, load_skeleton_map
 
 FORMATS = ("bvh", "c3d", "kinect", "msrc12")
