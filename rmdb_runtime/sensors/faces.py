@@ -98,12 +98,22 @@ class SpeakerDetector:
         self._next_id = 1
 
     # ---- one frame -----------------------------------------------------------------------
-    def faces(self, frame_bgr: np.ndarray) -> list[Face]:
-        cv2 = self.cv2
+    def _downscaled(self, frame_bgr: np.ndarray) -> tuple[np.ndarray, float]:
+        """The frame at `detect_width_px` (never enlarged), and the scale applied."""
         h, w = frame_bgr.shape[:2]
         scale = min(1.0, self.cfg.detect_width_px / w)
-        small = cv2.resize(frame_bgr, (int(w * scale), int(h * scale)), interpolation=cv2.INTER_AREA) \
-            if scale < 1.0 else frame_bgr
+        if scale >= 1.0:
+            return frame_bgr, 1.0
+        return self.cv2.resize(frame_bgr, (int(w * scale), int(h * scale)), interpolation=self.cv2.INTER_AREA), scale
+
+    def faces(self, frame_bgr: np.ndarray) -> list[Face]:
+        return self._faces(*self._downscaled(frame_bgr))
+
+    def tapes(self, frame_bgr: np.ndarray) -> list[Tape]:
+        return self._tapes(*self._downscaled(frame_bgr))
+
+    def _faces(self, small: np.ndarray, scale: float) -> list[Face]:
+        cv2 = self.cv2
         gray = cv2.cvtColor(small, cv2.COLOR_BGR2GRAY)
         if self.cfg.equalize == "global":
             gray = cv2.equalizeHist(gray)
@@ -114,12 +124,8 @@ class SpeakerDetector:
                                               minNeighbors=self.cfg.min_neighbors, minSize=(min_px, min_px))
         return [Face(int(x / scale), int(y / scale), int(fw / scale), int(fh / scale)) for x, y, fw, fh in found]
 
-    def tapes(self, frame_bgr: np.ndarray) -> list[Tape]:
+    def _tapes(self, small: np.ndarray, scale: float) -> list[Tape]:
         cv2 = self.cv2
-        h, w = frame_bgr.shape[:2]
-        scale = min(1.0, self.cfg.detect_width_px / w)
-        small = cv2.resize(frame_bgr, (int(w * scale), int(h * scale)), interpolation=cv2.INTER_AREA) \
-            if scale < 1.0 else frame_bgr
         hsv = cv2.cvtColor(small, cv2.COLOR_BGR2HSV)
         kernel = np.ones((3, 3), np.uint8)
         out = []
@@ -148,9 +154,10 @@ class SpeakerDetector:
         import time
 
         t0 = time.perf_counter()
-        faces = self.faces(frame_bgr)
+        small, scale = self._downscaled(frame_bgr)     # once for both detectors
+        faces = self._faces(small, scale)
         t1 = time.perf_counter()
-        tapes = self.tapes(frame_bgr)
+        tapes = self._tapes(small, scale)
         t2 = time.perf_counter()
         h, w = frame_bgr.shape[:2]
         people = self._track(faces, [self.position(f, w, h) for f in faces], t_s)
