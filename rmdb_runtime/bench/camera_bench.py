@@ -17,14 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drivers import make_driver
-
-from ..clock import MonotonicClock
-from ..config import load_config
-from ..executor import Executor
-from ..gesture_library import GestureLibrary
-from ..robot import load_description
-from .executor_bench import _interrupter, _summary
+from .executor_bench import _interrupter, _summary, bench_executor
 
 SEGMENT_S = 1.0
 FRAME_PX = (640, 480)
@@ -49,30 +42,7 @@ def make_video(photo: Path, out: Path, frames: int = 90) -> Path:
 
 
 async def _measure(seconds: float, config_path, photo: Path) -> dict:
-    from ..runtime import GIL_SWITCH_INTERVAL_S
-    import sys
-
-    sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
-    cfg = load_config(config_path)
-    robot = load_description(cfg.robot_description)
-    clock = MonotonicClock()
-    driver = make_driver("mock", robot, cfg.driver_options["mock"], clock=clock)
-    driver.open()
-    from ..motion.transition import TransitionPlanner
-    from ..robot.collision import SelfCollisionChecker
-
-    checker = SelfCollisionChecker(robot)
-    checker.warm_up()
-    planner = TransitionPlanner(robot, checker, cfg.executor.rate_hz, cfg.transition)
-    remote = None
-    if cfg.executor.planner == "process":
-        from ..planner import ProcessPlanner
-
-        remote = ProcessPlanner(cfg.robot_description, cfg.executor.rate_hz, cfg.transition)
-        remote.warm_up()
-    ex = Executor(robot, driver, clock, cfg.executor, planner, remote)
-    library = GestureLibrary(robot, cfg.gestures_directory, cfg.executor.rate_hz)
-    ex.tick()
+    cfg, clock, driver, ex, library = bench_executor(config_path)
 
     tmp = Path(tempfile.mkdtemp(prefix="rmdb-camera-"))
     video = make_video(photo, tmp / "astronaut.avi")

@@ -77,20 +77,21 @@ async def _interrupter(executor, library, every_s, clock):
         await clock.sleep(every_s)
 
 
-async def _measure(seconds: float, config_path) -> dict:
-    cfg = load_config(config_path)
+def bench_executor(config_path):
+    """The daemon's executor on the mock driver and the real clock, built as the daemon builds
+    it (GIL switch interval, planner in its worker), warmed up: (cfg, clock, driver, ex, library)."""
     import sys
 
+    from ..motion.transition import TransitionPlanner
+    from ..robot.collision import SelfCollisionChecker
     from ..runtime import GIL_SWITCH_INTERVAL_S
 
+    cfg = load_config(config_path)
     sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)  # as the daemon does
     robot = load_description(cfg.robot_description)
     clock = MonotonicClock()
     driver = make_driver("mock", robot, cfg.driver_options["mock"], clock=clock)
     driver.open()
-    from ..motion.transition import TransitionPlanner
-    from ..robot.collision import SelfCollisionChecker
-
     checker = SelfCollisionChecker(robot)
     checker.warm_up()
     planner = TransitionPlanner(robot, checker, cfg.executor.rate_hz, cfg.transition)
@@ -103,6 +104,11 @@ async def _measure(seconds: float, config_path) -> dict:
     ex = Executor(robot, driver, clock, cfg.executor, planner, remote)
     library = GestureLibrary(robot, cfg.gestures_directory, cfg.executor.rate_hz)
     ex.tick()  # warm up numba and numpy paths before timing
+    return cfg, clock, driver, ex, library
+
+
+async def _measure(seconds: float, config_path) -> dict:
+    cfg, clock, driver, ex, library = bench_executor(config_path)
     import gc
 
     gc.collect()
