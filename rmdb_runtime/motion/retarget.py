@@ -98,18 +98,22 @@ def retarget(seq: MarkerSequence, robot, correspondences: dict[str, str]) -> Ret
     if not ok.any():
         return Retargeted(q, err, seq.rate_hz)
     qv = q[ok]
+    neutral = marker_positions(robot, robot.neutral[None])[0]
+    length = {(a, b): float(np.linalg.norm(neutral[mi[b]] - neutral[mi[a]]))      # the robot's own
+              for _j, segments in CHAINS for a, b in segments}
+    direction = {}
+    for _j, segments in CHAINS:
+        for a, b in segments:
+            d = human[b][ok] - human[a][ok]
+            direction[(a, b)] = d / np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
     for stage in range(2):
         for joints, segments in CHAINS:
             names, targets = [], []
             base = marker_positions(robot, qv)
             for a, b in segments:
                 names.append(b)
-                length = np.linalg.norm(marker_positions(robot, robot.neutral[None])[0, mi[b]]
-                                        - marker_positions(robot, robot.neutral[None])[0, mi[a]])
-                d = human[b][ok] - human[a][ok]
-                d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
                 start = base[:, mi[a]] if not targets else targets[-1]
-                targets.append(start + length * d)
+                targets.append(start + length[(a, b)] * direction[(a, b)])
             qv = _ik(robot, qv, joints, names, np.stack(targets, axis=1))
         if stage == 0:       # continuity: smooth the independent per-frame solutions, refine
             qv = _smooth(qv, SMOOTH_FRAMES)
@@ -121,11 +125,7 @@ def retarget(seq: MarkerSequence, robot, correspondences: dict[str, str]) -> Ret
     for _joints, segments in CHAINS[2:]:
         start = m[:, mi[segments[0][0]]]
         for a, b in segments:
-            length = np.linalg.norm(marker_positions(robot, robot.neutral[None])[0, mi[b]]
-                                    - marker_positions(robot, robot.neutral[None])[0, mi[a]])
-            d = human[b][ok] - human[a][ok]
-            d /= np.maximum(np.linalg.norm(d, axis=1, keepdims=True), 1e-9)
-            target = start + length * d
+            target = start + length[(a, b)] * direction[(a, b)]
             res.append(np.linalg.norm(m[:, mi[b]] - target, axis=1))
             start = target
     err[ok] = np.sqrt(np.mean(np.square(res), axis=0))
