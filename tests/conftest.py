@@ -1,3 +1,4 @@
+import asyncio
 import os
 import shutil
 import subprocess
@@ -186,3 +187,24 @@ def shared_data():
     if not root.is_dir():
         pytest.skip(f"shared data not found at {root} (set RMDB_SHARED_DATA)")
     return root
+
+
+async def start_runtime(cfg_path):
+    """A Runtime on `cfg_path` running in this loop (virtual clock: as fast as the CPU allows),
+    returned once its control server is up, with its task."""
+    from rmdb_runtime.config import load_config
+    from rmdb_runtime.runtime import Runtime
+
+    rt = Runtime(load_config(cfg_path))
+    rt.clock_speed = None  # virtual clock: as fast as the CPU allows
+    task = asyncio.create_task(rt.run())
+    for _ in range(500):
+        if rt.control.server is not None:
+            break
+        await asyncio.sleep(0.01)
+    return rt, task
+
+
+async def stop_runtime(rt, task):
+    rt._shutdown.set()
+    assert await asyncio.wait_for(task, 60) == 0

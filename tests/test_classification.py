@@ -10,7 +10,7 @@ import pytest
 from rmdb_runtime.motion.classify.bag_of_features import (
     BagOfFeatures, Factor, cumulative_counts, intersection_scores, pyramid_histograms, pyramid_weights)
 from rmdb_runtime.motion.classify.evaluation import evaluate, load_msrc12, query_span, score_ranking
-from rmdb_runtime.motion.classify.features import FeatureConfig, motion_features, movement_spectra
+from rmdb_runtime.motion.classify.features import motion_features, movement_spectra
 from rmdb_runtime.motion.classify.match_web import match_regions, refine_span, subsequence_dtw
 from rmdb_runtime.motion.classify.retrieval import MotionIndex, RetrievalConfig, Span
 from rmdb_runtime.motion.classify.wavelet import log_frequencies, morlet_cwt_power, scales_for_frequencies

@@ -6,8 +6,6 @@ import json
 import random
 import string
 
-import pytest
-import yaml
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from rmdb_runtime.config import load_config
@@ -16,7 +14,7 @@ from rmdb_runtime.motion.mocap import load_capture
 from rmdb_runtime.rules import RuleSet
 from rmdb_runtime.scenario import ScenarioError, load_scenario
 
-from conftest import REPO, write_config
+from conftest import REPO, start_runtime, stop_runtime, write_config
 
 FUZZ = settings(max_examples=int(__import__("os").environ.get("RMDB_FUZZ_EXAMPLES", 60)), deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 BVH = """HIERARCHY
@@ -140,23 +138,16 @@ def _fuzz_messages(n: int, seed: int) -> list[bytes]:
 
 
 def test_fuzzed_control_messages_get_error_replies_and_never_an_internal_error(tmp_path):
-    from rmdb_runtime.runtime import Runtime
-
     cfg = write_config(tmp_path, clock="virtual", **{"executor.planner": "inline"})
 
     async def main():
-        rt = Runtime(load_config(cfg))
-        rt.clock_speed = None
-        task = asyncio.create_task(rt.run())
-        while rt.control.server is None:
-            await asyncio.sleep(0.01)
+        rt, task = await start_runtime(cfg)
         replies = []
         for msg in _fuzz_messages(400, seed=7):
             rep = await asyncio.wait_for(rt.control.handle_line(msg), 30)
             replies.append(rep)
         alive = (await rt.control.handle_line(b'{"cmd": "ping"}'))["ok"]
-        rt._shutdown.set()
-        assert await asyncio.wait_for(task, 60) == 0
+        await stop_runtime(rt, task)
         return replies, alive
 
     replies, alive = asyncio.run(main())

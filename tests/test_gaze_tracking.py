@@ -4,21 +4,14 @@ import asyncio
 
 import numpy as np
 
-from rmdb_runtime.config import load_config
-from rmdb_runtime.runtime import Runtime
-
-from conftest import write_config
+from conftest import start_runtime, stop_runtime, write_config
 
 
 def test_gaze_follows_the_speaker_yields_to_a_nod_and_turns_to_a_new_speaker(tmp_path):
     cfg = write_config(tmp_path, clock="virtual")
 
     async def main():
-        rt = Runtime(load_config(cfg))
-        rt.clock_speed = None
-        task = asyncio.create_task(rt.run())
-        while rt.control.server is None:
-            await asyncio.sleep(0.01)
+        rt, task = await start_runtime(cfg)
         yaw = rt.robot.index("neck_yaw")
         pitch = rt.robot.index("neck_pitch")
         await rt._person({"id": "amy", "at": [0.9, 1.2, 1.2]})      # to the robot's left
@@ -39,8 +32,7 @@ def test_gaze_follows_the_speaker_yields_to_a_nod_and_turns_to_a_new_speaker(tmp
         await rt._hear({"sentence": "and what about me", "speaker": "bob"})
         await rt.clock.sleep(2.0)
         right_yaw = rt.executor.position[yaw]
-        rt._shutdown.set()
-        assert await asyncio.wait_for(task, 60) == 0
+        await stop_runtime(rt, task)
         return left_yaw, layers, pitches, back, yaw_after_nod, right_yaw
 
     left_yaw, layers, pitches, back, yaw_after_nod, right_yaw = asyncio.run(main())

@@ -13,23 +13,7 @@ from rmdb_runtime.config import load_config
 from rmdb_runtime.control import request
 from rmdb_runtime.runtime import Runtime
 
-from conftest import REPO, rmdb, write_config
-
-
-async def _start(cfg_path, **setup):
-    rt = Runtime(load_config(cfg_path))
-    rt.clock_speed = None  # virtual clock: as fast as the CPU allows
-    task = asyncio.create_task(rt.run())
-    for _ in range(500):
-        if rt.control.server is not None:
-            break
-        await asyncio.sleep(0.01)
-    return rt, task
-
-
-async def _stop(rt, task):
-    rt._shutdown.set()
-    assert await asyncio.wait_for(task, 60) == 0
+from conftest import REPO, rmdb, start_runtime as _start, stop_runtime as _stop, write_config
 
 
 def test_editing_a_rule_file_takes_effect_within_a_second_of_runtime(tmp_path):
