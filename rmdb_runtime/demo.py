@@ -19,6 +19,7 @@ import numpy as np
 from .atomic import atomic_write_text
 from .config import load_config
 from .errors import RmdbError
+from .report import response_s
 from .scenario import Scenario, load_scenario
 
 SYSTEMS = {   # thesis chapter 6: (un)interruptible x (non-)parametric
@@ -28,14 +29,6 @@ SYSTEMS = {   # thesis chapter 6: (un)interruptible x (non-)parametric
     "I+P": {"interruptible": True, "parametric": True},
 }
 DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "reception.yaml"
-
-
-def response_s(rec: dict) -> float | None:
-    """Thesis 6.1: from the end of the utterance to the robot's first reaction (motion or voice)."""
-    outs = [t for t in (rec.get("first_setpoint_s"), rec.get("speech_start_s")) if t is not None]
-    if rec.get("event") != "utterance" or not outs or rec.get("utterance_end_s") is None:
-        return None
-    return min(outs) - rec["utterance_end_s"]
 
 
 def _configure(config_path, system: str | None, out_dir: Path, sock_dir: Path):

@@ -50,17 +50,18 @@ def _stats(values) -> dict:
             "p95": float(np.percentile(a, 95)), "se": float(a.std(ddof=1) / np.sqrt(a.size)) if a.size > 1 else 0.0}
 
 
-def _response(rec: dict) -> float | None:
+def response_s(rec: dict) -> float | None:
+    """Thesis 6.1: from the end of the utterance to the robot's first reaction (motion or voice)."""
     outs = [t for t in (rec.get("first_setpoint_s"), rec.get("speech_start_s")) if t is not None]
-    if not outs or rec.get("utterance_end_s") is None:
+    if rec.get("event") != "utterance" or not outs or rec.get("utterance_end_s") is None:
         return None
     return min(outs) - rec["utterance_end_s"]
 
 
 def system_report(records: list[dict]) -> dict:
     utt = [r for r in records if r["event"] == "utterance"]
-    alpha = [_response(r) for r in utt if r.get("overlapped", r.get("interrupted"))]
-    beta = [_response(r) for r in utt if not r.get("overlapped", r.get("interrupted"))]
+    alpha = [response_s(r) for r in utt if r.get("overlapped", r.get("interrupted"))]
+    beta = [response_s(r) for r in utt if not r.get("overlapped", r.get("interrupted"))]
     arrive, leave = {}, {}
     for r in records:
         if r["event"] == "presence":

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..demo import _configure
+from ..runtime import _rss_mb
 
 SENTENCES = [
     "Hello", "What is your name?", "My name is Ken", "Where is the bathroom?", "Where is the exit?",
@@ -27,14 +28,6 @@ SENTENCES = [
 GIBBERISH = ["hmm", "uh the of a", "wear is the hell of a tor", "mm mm", "gah"]
 CHECK_EVERY_FRAMES = 3000
 RSS_EVERY_S = 300.0
-
-
-def _rss_mb() -> float:
-    with open("/proc/self/status") as fh:
-        for line in fh:
-            if line.startswith("VmRSS:"):
-                return int(line.split()[1]) / 1024.0
-    return float("nan")
 
 
 async def _soak(hours: float, seed: int, config_path) -> dict:
