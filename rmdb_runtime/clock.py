@@ -25,6 +25,10 @@ class Clock(ABC):
     async def sleep(self, seconds: float) -> None:
         await self.sleep_until(self.now() + seconds)
 
+    async def run_blocking(self, fn, *args):
+        """Run a blocking call (synthesis, file I/O) in a worker thread; the loop keeps going."""
+        return await asyncio.to_thread(fn, *args)
+
 
 class MonotonicClock(Clock):
     """Wall time from time.monotonic(), the same time line as asyncio's loop.time().
@@ -54,7 +58,8 @@ class VirtualClock(Clock):
 
     Sleepers are woken in deadline order, ties in the order they went to sleep; after each
     wake-up the loop is given `settle_yields` turns so the woken task reaches its next await
-    before time moves on. Nothing depends on wall time, so runs are deterministic.
+    before time moves on. Work handed to `run_blocking` holds time still until it returns (as
+    if it took no time), so nothing depends on wall time and runs are deterministic.
     """
 
     def __init__(self, start: float = 0.0, settle_yields: int = 4):
@@ -63,6 +68,7 @@ class VirtualClock(Clock):
         self._seq = itertools.count()
         self._settle_yields = settle_yields
         self._wakeup: asyncio.Event | None = None
+        self._busy = 0  # run_blocking calls in flight: time stands still meanwhile
 
     def now(self) -> float:
         return self._now
@@ -76,6 +82,19 @@ class VirtualClock(Clock):
         if self._wakeup is not None:
             self._wakeup.set()
         await fut
+
+    async def run_blocking(self, fn, *args):
+        self._busy += 1
+        try:
+            return await asyncio.to_thread(fn, *args)
+        finally:
+            self._busy -= 1
+            if self._wakeup is not None:
+                self._wakeup.set()
+
+    async def _wait_idle(self) -> None:
+        while self._busy:
+            await asyncio.sleep(0.001)
 
     async def _settle(self) -> None:
         for _ in range(self._settle_yields):
@@ -91,9 +110,11 @@ class VirtualClock(Clock):
         """Move time forward by `seconds`, waking every sleeper due on the way, in order."""
         target = self._now + seconds
         await self._settle()
+        await self._wait_idle()
         while self._sleepers and self._sleepers[0][0] <= target:
             self._wake_next()
             await self._settle()
+            await self._wait_idle()
         self._now = max(self._now, target)
         await self._settle()
 
@@ -106,7 +127,7 @@ class VirtualClock(Clock):
         self._wakeup = asyncio.Event()
         while True:
             await self._settle()
-            if not self._sleepers:
+            if not self._sleepers or self._busy:
                 self._wakeup.clear()
                 await self._wakeup.wait()
                 continue

@@ -139,7 +139,7 @@ class Performer:
         try:
             for entry, (name, layer, params) in zip(perf.gestures, plans):
                 try:
-                    traj = await asyncio.to_thread(self.library.synthesize, name, params)
+                    traj = await self.clock.run_blocking(self.library.synthesize, name, params)
                 except Exception as exc:  # noqa: BLE001
                     perf.errors.append(f"{name}: {exc}")
                     log.error("gesture %s failed to synthesise: %s", name, exc)

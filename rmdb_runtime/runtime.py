@@ -231,8 +231,8 @@ class Runtime:
         from .sensors.speech import EndpointConfig, make_recognizer
 
         sc = self.config.speech
-        recognizer = await asyncio.to_thread(make_recognizer, sc.backend, sc.vosk_model,
-                                             EndpointConfig(sc.vad_window_s, sc.vad_ratio, sc.vad_mode))
+        recognizer = await self.clock.run_blocking(make_recognizer, sc.backend, sc.vosk_model,
+                                                   EndpointConfig(sc.vad_window_s, sc.vad_ratio, sc.vad_mode))
         self.listener = SpeechListener(recognizer, self._on_utterance, sc.device)
         log.info("listening: %s on %s", sc.backend, sc.device or "the default microphone")
         await self.listener.run()
@@ -283,13 +283,10 @@ class Runtime:
         self.submit(event)
 
     async def _watch_rules(self) -> None:
-        virtual = isinstance(self.clock, VirtualClock)
         while True:
             await self.clock.sleep(self.config.rules.poll_s)
-            if virtual:  # simulated time stands still while we poll: reload latency is exact
-                self.ruleset.poll()
-            else:  # file I/O and compiling stay off the loop
-                await asyncio.to_thread(self.ruleset.poll)
+            # file I/O and compiling stay off the loop (a virtual clock stands still meanwhile)
+            await self.clock.run_blocking(self.ruleset.poll)
 
     async def _select_loop(self) -> None:
         while True:
@@ -320,7 +317,7 @@ class Runtime:
             await self.clock.sleep(SNAPSHOT_INTERVAL_S)
             if backend.dirty:
                 text = backend.snapshot_text()  # copied on the loop, written off it
-                await asyncio.to_thread(backend.save_snapshot, text)
+                await self.clock.run_blocking(backend.save_snapshot, text)
 
     def submit(self, event: Event, reply: asyncio.Future | None = None) -> None:
         self.last_event_s = self.clock.now()
@@ -378,7 +375,7 @@ class Runtime:
             raise RequestError("bad_params", "'params' must be an object")
         layer = args.get("layer") or self.library.layer_of(name)
         # synthesis off the loop: the executor keeps ticking meanwhile
-        traj = await asyncio.to_thread(self.library.synthesize, name, params)
+        traj = await self.clock.run_blocking(self.library.synthesize, name, params)
         previous = self.executor.current()["layers"].get(layer)
         handle = self.executor.play(traj, layer)
         result = {"gesture": traj.name, "layer": layer, "params": traj.params,
