@@ -58,7 +58,9 @@ control:
   max_line_bytes: 65536       # longer request lines are rejected with an error reply
 
 gestures:
-  directory: database/gestures
+  directory: database/gestures  # every gesture's declaration (layer, parameters) and keyframes
+  database: database/motion     # thesis 3.4 motion database; null plays the keyframes instead
+  correction: [POINT, PUNCH]    # key-pose IK after the Welsch blend (beyond the thesis); [] for none
 
 kv:                           # the shared key-value store (thesis 5.3.1)
   backend: memory             # memory | redis

@@ -303,7 +303,8 @@ def cmd_bench(args) -> int:
     elif args.bench_cmd == "precision":
         from .bench.precision_bench import run as bench
         ns = [int(x) for x in args.n.split(",")] if args.n else None
-        result = bench(args.gesture, ns, args.samples, args.seed, config_path=args.config)
+        corr = {"on": True, "off": False, None: None}[args.correction]
+        result = bench(args.gesture, ns, args.samples, args.seed, config_path=args.config, correction=corr)
     elif args.bench_cmd == "soak":
         from .bench.soak_bench import run as bench
         result = bench(hours=args.hours, seed=args.seed, config_path=args.config)
@@ -328,13 +329,13 @@ def cmd_render(args) -> int:
     import numpy as np
 
     from .config import load_config
-    from .gesture_library import GestureLibrary
+    from .gesture_library import library_from_config
     from .plots import robot_gif
     from .robot import load_description
 
     cfg = load_config(args.config)
     robot = load_description(cfg.robot_description)
-    lib = GestureLibrary(robot, cfg.gestures_directory, cfg.executor.rate_hz)
+    lib = library_from_config(cfg, robot)
     params = {}
     for item in args.param or []:
         key, sep, value = item.partition("=")
@@ -654,6 +655,8 @@ def build_parser() -> argparse.ArgumentParser:
     bp.add_argument("--gesture", default="GAZE", choices=["GAZE", "POINT"])
     bp.add_argument("--n", help="example counts, comma-separated (GAZE: 6,8,14)")
     bp.add_argument("--samples", type=int, default=1000)
+    bp.add_argument("--correction", choices=["on", "off"],
+                    help="POINT: only with (on) or without (off) the key-pose correction (default: both)")
     bp.add_argument("--seed", type=int, default=0)
     bp.add_argument("--json", nargs="?", const="-", metavar="OUT")
     bk = bsub.add_parser("soak", help="simulated hours of random multi-party talk, every frame checked")

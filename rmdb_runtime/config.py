@@ -100,6 +100,19 @@ def _locations_check(v):
     return None
 
 
+def _names_check(v):
+    if not all(isinstance(n, str) and n for n in v):
+        return "expected a list of gesture names"
+    return None
+
+
+GESTURES_SCHEMA = {
+    "directory": (str, "database/gestures", None),   # gesture declarations and keyframes
+    "database": (str, "database/motion", None),      # motion database (null: keyframes only)
+    "correction": (list, ["POINT", "PUNCH"], _names_check),   # key-pose IK after the blend
+}
+
+
 RULES_SCHEMA = {
     "directory": (str, "rules", None),
     "poll_s": (float, 0.25, _positive),
@@ -277,6 +290,8 @@ class Config:
     driver_options: dict[str, dict]
     control: ControlConfig
     gestures_directory: Path
+    gestures_database: Path | None = None
+    gesture_correction: tuple[str, ...] = ("POINT", "PUNCH")
     log_level: str = "INFO"
     kv: KVConfig = field(default_factory=KVConfig)
     rules: RulesConfig = field(default_factory=RulesConfig)
@@ -429,7 +444,7 @@ def load_config(path: str | os.PathLike | None = None, driver: str | None = None
                 opts[key] = str(_resolve(base, opts[key]))
 
     control = v.section(doc, ("control",), CONTROL_SCHEMA)
-    gestures = v.section(doc, ("gestures",), {"directory": (str, "database/gestures", None)})
+    gestures = v.section(doc, ("gestures",), GESTURES_SCHEMA)
     logging_ = v.section(doc, ("logging",), LOG_SCHEMA)
     tr = v.section(doc, ("transition",), TRANSITION_SCHEMA)
     from .motion.rrt import RRTConfig
@@ -471,6 +486,8 @@ def load_config(path: str | os.PathLike | None = None, driver: str | None = None
         driver_options=options,
         control=ControlConfig(_resolve(base, control["socket_path"]), control["max_line_bytes"]),
         gestures_directory=_resolve(base, gestures["directory"]),
+        gestures_database=_resolve(base, gestures["database"]),
+        gesture_correction=tuple(n.upper() for n in (gestures["correction"] or ())),
         log_level=logging_["level"].upper(),
         kv=KVConfig(**kv),
         rules=RulesConfig(**rules),

@@ -1,8 +1,10 @@
 """The gesture library the daemon and CLI talk to: list gestures, describe their parameters,
 synthesise a trajectory for given parameters.
 
-Today it serves the authored keyframe gestures under `database/gestures/`; the motion
-database (thesis 3.4) will plug in behind the same three calls, so the CLI does not change.
+Every gesture is declared by its file under `database/gestures/` (name, layer, parameters,
+and authored keyframes). With a motion database (thesis 3.4, `database/motion/`) a gesture
+that has examples there is synthesised from them (`motion/db_gesture.py`); the others, and
+every gesture when no database is configured, play their keyframes.
 """
 
 from __future__ import annotations
@@ -10,7 +12,9 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
-from .errors import GestureError
+from .errors import GestureError, RmdbError
+from .motion.database import load_entry
+from .motion.db_gesture import DatabaseGesture, SynthesisOptions
 from .motion.keyframes import KeyframeGesture, load_keyframe_gesture
 from .motion.trajectory import Trajectory
 
@@ -18,11 +22,15 @@ log = logging.getLogger("rmdb.gestures")
 
 
 class GestureLibrary:
-    def __init__(self, robot, directory: str | Path, rate_hz: float):
+    def __init__(self, robot, directory: str | Path, rate_hz: float, database: str | Path | None = None,
+                 options: SynthesisOptions = SynthesisOptions()):
         self.robot = robot
         self.directory = Path(directory)
+        self.database = Path(database) if database is not None else None
+        self.options = options
         self.rate_hz = rate_hz
-        self.gestures: dict[str, KeyframeGesture] = {}
+        self.gestures: dict[str, KeyframeGesture | DatabaseGesture] = {}
+        self.keyframes: dict[str, KeyframeGesture] = {}
         self.rejected: dict[str, str] = {}
         self.reload()
 
@@ -39,7 +47,20 @@ class GestureLibrary:
                 log.error("skipping gesture: %s", exc)
                 continue
             gestures[g.name] = g
-        self.gestures, self.rejected = gestures, rejected
+        keyframes = dict(gestures)
+        if self.database is not None:
+            if not self.database.is_dir():
+                raise GestureError(f"{self.database}: motion database directory does not exist")
+            for name, spec in keyframes.items():
+                path = self.database / f"{name}.npz"
+                if not path.exists():
+                    continue
+                try:
+                    gestures[name] = DatabaseGesture(spec, load_entry(path), self.robot, self.options)
+                except (RmdbError, KeyError, ValueError) as exc:
+                    rejected[path.name] = f"{path}: {exc}"
+                    log.error("motion database entry skipped, %s plays its keyframes: %s", name, exc)
+        self.gestures, self.keyframes, self.rejected = gestures, keyframes, rejected
 
     def names(self) -> list[str]:
         return sorted(self.gestures)
@@ -53,11 +74,22 @@ class GestureLibrary:
     def synthesize(self, name: str, params: dict | None = None) -> Trajectory:
         return self._get(name).render(self.robot, self.rate_hz, params)
 
+    def render_keyframes(self, name: str, params: dict | None = None) -> Trajectory:
+        """The authored keyframe rendering, database or not (what the database is built from)."""
+        self._get(name)
+        return self.keyframes[name.upper()].render(self.robot, self.rate_hz, params)
+
     def layer_of(self, name: str) -> str:
         return self._get(name).layer
 
-    def _get(self, name: str) -> KeyframeGesture:
+    def _get(self, name: str) -> KeyframeGesture | DatabaseGesture:
         try:
             return self.gestures[name.upper()]
         except KeyError:
             raise GestureError(f"unknown gesture {name!r}; known: {', '.join(self.names())}") from None
+
+
+def library_from_config(cfg, robot, rate_hz: float | None = None) -> GestureLibrary:
+    """The library a configuration asks for: its gesture files, motion database and options."""
+    return GestureLibrary(robot, cfg.gestures_directory, cfg.executor.rate_hz if rate_hz is None else rate_hz,
+                          cfg.gestures_database, SynthesisOptions(correction=frozenset(cfg.gesture_correction)))

@@ -21,7 +21,7 @@ def plot_transition(out_png, a: str = "FLEX_MUSCLE", b: str = "SPREAD_BOTH", at_
     from .atomic import atomic_open
     from .bench.transitions_bench import RATE_HZ, _baselines, _full_traj, _hands, _Trial
     from .config import load_config
-    from .gesture_library import GestureLibrary
+    from .gesture_library import library_from_config
     from .motion.transition import TransitionPlanner
     from .robot import load_description
     from .robot.collision import SelfCollisionChecker
@@ -29,7 +29,7 @@ def plot_transition(out_png, a: str = "FLEX_MUSCLE", b: str = "SPREAD_BOTH", at_
     cfg = load_config(config_path)
     robot = load_description(cfg.robot_description)
     checker = SelfCollisionChecker(robot)
-    lib = GestureLibrary(robot, cfg.gestures_directory, RATE_HZ)
+    lib = library_from_config(cfg, robot, RATE_HZ)
     planner = TransitionPlanner(robot, checker, RATE_HZ, cfg.transition)
     at = max(1, int(round(at_s * RATE_HZ)))
     frames, marks, ex = _Trial(robot, lib, planner).run([(a, {}, at), (b, {}, None)])

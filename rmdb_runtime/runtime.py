@@ -27,7 +27,7 @@ from .config import Config
 from .control import ControlServer, RequestError
 from .dialogue import make_speech
 from .executor import Executor
-from .gesture_library import GestureLibrary
+from .gesture_library import library_from_config
 from .keywords import extract_keywords
 from .kv import KVError, open_store
 from .performer import Performer
@@ -77,7 +77,7 @@ class Runtime:
             remote = ProcessPlanner(config.robot_description, config.executor.rate_hz, config.transition)
             remote.warm_up()
         self.executor = Executor(self.robot, self.driver, self.clock, config.executor, planner, remote)
-        self.library = GestureLibrary(self.robot, config.gestures_directory, config.executor.rate_hz)
+        self.library = library_from_config(config, self.robot)
         self.ruleset = RuleSet(config.rules.directory)
         self.speech = make_speech(config.tts, self.clock, config.executor.rate_hz)
         self.performer = Performer(self.executor, self.library, self.speech, self.clock,

@@ -67,6 +67,7 @@ def write_config(tmp_path: Path, **overrides) -> Path:
     doc = yaml.safe_load((REPO / "config.yaml").read_text())
     doc["robot"]["description"] = str(REPO / "database" / "robot.yaml")
     doc["gestures"]["directory"] = str(REPO / "database" / "gestures")
+    doc["gestures"]["database"] = str(REPO / "database" / "motion")
     for drv in ("can", "serial"):
         doc["driver"][drv]["channel_map"] = str(REPO / "drivers" / "channel_map.yaml")
     doc["control"]["socket_path"] = str(tmp_path / "control.sock")

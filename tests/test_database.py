@@ -82,4 +82,5 @@ def test_one_hand_gestures_are_stored_left_handed():
     for name in ("POINT", "PUNCH", "SWING", "SHAKE", "BYEBYE", "LOOK_AT_CLOCK"):
         arm = [c for c in db[name].channels if c.endswith(("_l", "_r"))]
         assert arm and all(c.endswith("_l") for c in arm), name
-    assert db["POINT"].params[:, 0].min() > 0          # targets on the left hand's side
+    # the left hand's targets: its own side, reaching at most 0.1 m across the midline
+    assert db["POINT"].params[:, 0].min() > -0.11 and db["POINT"].params[:, 0].mean() > 0

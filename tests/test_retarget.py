@@ -8,7 +8,8 @@ from rmdb_runtime.robot.kinematics import marker_positions
 
 
 def _robot_capture(robot, seconds=3.0, rate=30.0, seed=0):
-    """Smooth random motion of every retargeted joint, seen as the robot's own markers."""
+    """Smooth random motion of every retargeted joint within its position and velocity limits
+    (a motion the robot itself can make), seen as the robot's own markers."""
     rng = np.random.default_rng(seed)
     t = np.arange(int(seconds * rate)) / rate
     q = np.repeat(robot.neutral[None], len(t), axis=0)
@@ -16,8 +17,10 @@ def _robot_capture(robot, seconds=3.0, rate=30.0, seed=0):
         for name in joints:
             c = robot.index(name)
             lo, hi = robot.lower[c], robot.upper[c]
-            mid, amp = 0.5 * (lo + hi), 0.3 * (hi - lo)
-            q[:, c] = mid + amp * np.sin(2 * np.pi * rng.uniform(0.2, 0.6) * t + rng.uniform(0, 6))
+            f_hz = rng.uniform(0.2, 0.6)
+            mid = 0.5 * (lo + hi)
+            amp = min(0.3 * (hi - lo), 0.8 * robot.velocity_limit[c] / (2 * np.pi * f_hz))
+            q[:, c] = mid + amp * np.sin(2 * np.pi * f_hz * t + rng.uniform(0, 6))
     names = tuple(n for n, _f, _o in robot.markers)
     seq = MarkerSequence(marker_positions(robot, q), rate, names, source="robot")
     return q, seq
@@ -36,7 +39,7 @@ def test_retargeting_reproduces_a_trajectory_generated_from_the_robot_model(robo
     assert np.all(out.q >= robot.lower - 1e-12) and np.all(out.q <= robot.upper + 1e-12)
     # continuous: no frame-to-frame jump larger than the joints' velocity limits allow
     step = np.abs(np.diff(out.q, axis=0)).max(axis=0)
-    assert np.all(step <= robot.velocity_limit / 30.0 * 1.5 + 1e-9)
+    assert np.all(step <= robot.velocity_limit / 30.0 + 1e-9)
 
 
 def test_a_taller_subject_drives_the_robot_the_same_way(robot):

@@ -39,3 +39,14 @@ def test_gaze_precision_improves_with_more_examples_and_meets_the_thesis_toleran
     errs = [r["n"][k]["mean_error_rad"] for k in ("6", "8", "14")]
     assert errs[0] > errs[1] > errs[2]          # 4.2.2: denser examples, smaller error
     assert errs[0] <= 0.2                       # the thesis' tolerance at n = 6
+
+
+def test_pointing_precision_meets_the_thesis_and_the_correction_puts_the_hand_on_target():
+    from rmdb_runtime.bench.precision_bench import run
+
+    r = run("POINT", samples=300)
+    assert r["reachable_share"] == 1.0          # the thesis area lies inside the arm's reach
+    errs = [r["n"][k]["mean_error_m"] for k in ("4", "5", "9", "16")]
+    assert all(a > b for a, b in zip(errs, errs[1:]))   # 4.2.1: monotonically falling
+    assert errs[1] <= 0.100                     # <= 100 mm at n = 5 (250 mm spacing)
+    assert r["n"]["5"]["corrected_mean_error_m"] <= 0.010

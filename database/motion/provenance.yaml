@@ -49,13 +49,15 @@ gestures:
     - amplitude
     - speed
   POINT:
-    examples: 27
+    examples: 18
     file: database/gestures/POINT.yaml
     source: authored keyframes
     varied:
     - x
     - y
     - z
+    - phi
+    - theta
     - side
   POINT_AT_MYSELF:
     examples: 10
@@ -64,7 +66,7 @@ gestures:
     varied:
     - speed
   PUNCH:
-    examples: 27
+    examples: 18
     file: database/gestures/PUNCH.yaml
     source: authored keyframes
     varied:

@@ -26,7 +26,7 @@ from drivers import make_driver
 from ..clock import MonotonicClock
 from ..config import DEFAULT_CONFIG, load_config
 from ..executor import Executor
-from ..gesture_library import GestureLibrary
+from ..gesture_library import library_from_config
 from ..robot import load_description
 
 SEGMENT_S = 0.5  # one interrupt per executor segment: every 0.5 s
@@ -102,7 +102,7 @@ def bench_executor(config_path):
         remote = ProcessPlanner(cfg.robot_description, cfg.executor.rate_hz, cfg.transition)
         remote.warm_up()
     ex = Executor(robot, driver, clock, cfg.executor, planner, remote)
-    library = GestureLibrary(robot, cfg.gestures_directory, cfg.executor.rate_hz)
+    library = library_from_config(cfg, robot)
     ex.tick()  # warm up numba and numpy paths before timing
     return cfg, clock, driver, ex, library
 

@@ -5,8 +5,8 @@ n examples are rendered on a grid over the target area, each example's parameter
 at its key pose by forward kinematics (GAZE: the direction the eyes look in, head and eyes
 together; POINT: the hand's position), 1000 uniformly sampled targets are synthesised by the
 Welsch blend of eq. 3.10 over the examples, and the synthesised key pose's parameter is
-compared with the target. Until the motion database of issue 6 exists, the examples come
-from the authored keyframe gestures.
+compared with the target. The examples are made as `rmdb db build` makes the database's
+(authored keyframes, DTW-aligned; POINT's hand put on its grid point by the key-pose IK).
 """
 
 from __future__ import annotations
@@ -79,51 +79,31 @@ def run_gaze(ns=(6, 8, 14), samples: int = 1000, seed: int = 0, config_path=None
             "goal_n6_mean_at_most_0.2_rad": rows.get("6", {}).get("mean_error_rad", 1e9) <= 0.2}
 
 
-def run(gesture: str = "GAZE", ns=None, samples: int = 1000, seed: int = 0, config_path=None) -> dict:
+def run(gesture: str = "GAZE", ns=None, samples: int = 1000, seed: int = 0, config_path=None,
+        correction: bool | None = None) -> dict:
     if gesture.upper() == "GAZE":
         return run_gaze(tuple(ns or (6, 8, 14)), samples, seed, config_path)
-    return run_point(tuple(ns or (4, 5, 9, 16)), samples, seed, config_path)
+    return run_point(tuple(ns or (4, 5, 9, 16)), samples, seed, config_path, correction)
 
 
-POINT_AREA = {"x": (-0.1, 0.4), "y": 0.4, "z": (0.3, 0.8)}       # thesis 4.2.1, metres
+# Thesis 4.2.1: the target area is the square (x, 400 mm, z), -100 <= x <= 400 mm, 300 <= z <= 800
+# mm, drawn in an "xz plane" (Fig. 4.13). Read with the thesis' robot axes (x lateral, y forward,
+# z up) it is a vertical square 0.4 m in front of the robot from 0.3 to 0.8 m high, around the
+# pointing shoulder, which the arm reaches everywhere; our axes are x lateral (+ = the robot's
+# left), y up, z forward, so in ours it is x in [-0.1, 0.4], y in [0.3, 0.8], z = 0.4.
+POINT_AREA = {"x": (-0.1, 0.4), "y": (0.3, 0.8), "z": 0.4}       # metres, our axes
 POINT_GRIDS = {4: "corners", 5: "corners+centre", 9: (3, 3), 16: (4, 4)}
-ARM_L = ("shoulder_pitch_l", "shoulder_roll_l", "shoulder_yaw_l", "elbow_l")
-FAR_M = 2.0      # the authored POINT aims at a far point along the shoulder->target direction
 
 
 def _grid_points(n: int) -> np.ndarray:
-    (x0, x1), y, (z0, z1) = POINT_AREA["x"], POINT_AREA["y"], POINT_AREA["z"]
-    corners = [(x, y, z) for x in (x0, x1) for z in (z0, z1)]
+    (x0, x1), (y0, y1), z = POINT_AREA["x"], POINT_AREA["y"], POINT_AREA["z"]
+    corners = [(x, y, z) for x in (x0, x1) for y in (y0, y1)]
     if n == 4:
         return np.array(corners)
     if n == 5:
-        return np.array(corners + [(0.5 * (x0 + x1), y, 0.5 * (z0 + z1))])
-    nx, nz = POINT_GRIDS[n]
-    return np.array([(x, y, z) for x in np.linspace(x0, x1, nx) for z in np.linspace(z0, z1, nz)])
-
-
-def _hand(robot, q):
-    from ..robot.kinematics import marker
-
-    return marker(robot, q, "hand_l")
-
-
-def correct_key_pose(robot, frames: np.ndarray, channels: np.ndarray, key: int, targets: np.ndarray) -> np.ndarray:
-    """Beyond the thesis: a small IK step at the key pose brings the hand onto the target, the
-    change spread over the stroke with a min-jerk ramp (0 at the start, 1 from the key frame)
-    so the blend keeps its shape. frames: (N, T, D) over `channels`; targets (N, 3)."""
-    from ..motion.blend import min_jerk
-    from ..motion.retarget import _ik
-
-    n = frames.shape[0]
-    q = np.repeat(robot.neutral[None], n, axis=0)
-    q[:, channels] = frames[:, key]
-    before = q.copy()
-    q = _ik(robot, q, ARM_L, ["hand_l"], targets[:, None, :], iters=15)
-    dq = (q - before)[:, channels]                                   # (N, D)
-    ramp = min_jerk(np.clip(np.arange(frames.shape[1]) / max(key, 1), 0.0, 1.0))
-    out = frames + ramp[None, :, None] * dq[:, None, :]
-    return np.clip(out, robot.lower[channels], robot.upper[channels])
+        return np.array(corners + [(0.5 * (x0 + x1), 0.5 * (y0 + y1), z)])
+    nx, ny = POINT_GRIDS[n]
+    return np.array([(x, y, z) for x in np.linspace(x0, x1, nx) for y in np.linspace(y0, y1, ny)])
 
 
 def reachable(robot, points: np.ndarray, margin_m: float = 0.02) -> np.ndarray:
@@ -137,67 +117,56 @@ def reachable(robot, points: np.ndarray, margin_m: float = 0.02) -> np.ndarray:
 
 
 def _point_examples(robot, lib, n: int):
-    from ..robot.kinematics import marker
+    """n database examples on the grid, built as `rmdb db build` builds POINT's."""
+    from ..motion.db_build import hand_examples
+    from ..motion.key_pose import hand_positions
 
     grid = _grid_points(n)
-    shoulder = marker(robot, robot.neutral[None], "shoulder_l")[0]
-    from ..motion.dtw import warp_to
-
-    rendered = []
-    for p in grid:
-        d = (p - shoulder) / np.linalg.norm(p - shoulder)
-        far = shoulder + FAR_M * d
-        rendered.append(lib.synthesize("POINT", {"x": float(far[0]), "y": float(np.clip(far[1], 0.3, 2.0)),
-                                                 "z": float(np.clip(far[2], 0.5, 4.0)), "side": 1.0}))
-    # align every example to the one nearest the area's centre (DTW, thesis 3.4.3)
-    centre = np.array([np.mean(POINT_AREA["x"]), POINT_AREA["y"], np.mean(POINT_AREA["z"])])
-    ref = rendered[int(np.argmin(np.linalg.norm(grid - centre, axis=1)))]
+    ref, frames, _ = hand_examples(robot, lib, "POINT", grid)
     key, ch = ref.key_frames[0], ref.channels
-    trajs = [warp_to(ref.positions, r.positions) for r in rendered]
-    frames = correct_key_pose(robot, np.array(trajs), ch, key, grid)   # the database example sits there
-    q = np.repeat(robot.neutral[None], len(grid), axis=0)
-    q[:, ch] = frames[:, key]
-    params = _hand(robot, q)
-    lo = np.array([POINT_AREA["x"][0], POINT_AREA["y"] - 0.1, POINT_AREA["z"][0]])
-    hi = np.array([POINT_AREA["x"][1], POINT_AREA["y"] + 0.1, POINT_AREA["z"][1]])
+    params = hand_positions(robot, frames[:, key], ch)
+    lo = np.array([POINT_AREA["x"][0], POINT_AREA["y"][0], POINT_AREA["z"] - 0.1])
+    hi = np.array([POINT_AREA["x"][1], POINT_AREA["y"][1], POINT_AREA["z"] + 0.1])
     return ExampleSet("POINT", ch, frames, key, params, ("x", "y", "z"), lo, hi), grid
 
 
-def run_point(ns=(4, 5, 9, 16), samples: int = 1000, seed: int = 0, config_path=None) -> dict:
+def run_point(ns=(4, 5, 9, 16), samples: int = 1000, seed: int = 0, config_path=None,
+              correction: bool | None = None) -> dict:
+    """Mean and max hand error over `samples` uniform targets, without and with the key-pose
+    correction (`correction` None: both; True/False: only that one, as the CLI asks)."""
+    from ..motion.key_pose import correct_key_pose, hand_positions
+
     cfg = load_config(config_path)
     robot = load_description(cfg.robot_description)
     lib = GestureLibrary(robot, cfg.gestures_directory, cfg.executor.rate_hz)
     rng = np.random.default_rng(seed)
-    targets = np.column_stack([rng.uniform(*POINT_AREA["x"], samples), np.full(samples, POINT_AREA["y"]),
-                               rng.uniform(*POINT_AREA["z"], samples)])
+    targets = np.column_stack([rng.uniform(*POINT_AREA["x"], samples), rng.uniform(*POINT_AREA["y"], samples),
+                               np.full(samples, POINT_AREA["z"])])
     rows = {}
     for n in ns:
         ex, grid = _point_examples(robot, lib, n)
         t0 = time.perf_counter()
         synth = np.array([ex.synthesize(t) for t in targets])           # (S, T, D)
         synth_ms = 1e3 * (time.perf_counter() - t0) / samples
-        q = np.repeat(robot.neutral[None], samples, axis=0)
-        q[:, ex.channels] = synth[:, ex.key_frame]
-        err = np.linalg.norm(_hand(robot, q) - targets, axis=1)
-        t1 = time.perf_counter()
-        corrected = correct_key_pose(robot, synth, ex.channels, ex.key_frame, targets)
-        corr_ms = 1e3 * (time.perf_counter() - t1) / samples
-        q[:, ex.channels] = corrected[:, ex.key_frame]
-        err_c = np.linalg.norm(_hand(robot, q) - targets, axis=1)
-        reach = np.linalg.norm(ex.params - grid, axis=1)
-        ok = reachable(robot, targets)
-        rows[str(n)] = {"mean_error_m": float(err.mean()), "max_error_m": float(err.max()),
-                        "reachable_share": float(ok.mean()),
-                        "reachable_mean_error_m": float(err[ok].mean()),
-                        "reachable_corrected_mean_error_m": float(err_c[ok].mean()),
-                        "reachable_corrected_max_error_m": float(err_c[ok].max()),
-                        "corrected_mean_error_m": float(err_c.mean()), "corrected_max_error_m": float(err_c.max()),
-                        "examples_off_grid_max_m": float(reach.max()),
-                        "synthesis_ms": synth_ms, "correction_ms": corr_ms}
-    means = [rows[str(n)]["mean_error_m"] for n in ns]
-    return {"gesture": "POINT", "area": POINT_AREA, "samples": samples, "arm": "left", "n": rows,
-            "goals": {"monotonic_without_correction": all(a > b for a, b in zip(means, means[1:])),
-                      "n5_mean_at_most_100mm": rows.get("5", {}).get("mean_error_m", 1e9) <= 0.1,
-                      "n5_corrected_at_most_10mm": rows.get("5", {}).get("corrected_mean_error_m", 1e9) <= 0.01,
-                      "n5_corrected_at_most_10mm_where_reachable":
-                          rows.get("5", {}).get("reachable_corrected_mean_error_m", 1e9) <= 0.01}}
+        row = {"grid": grid.round(3).tolist(), "examples_off_grid_max_m":
+               float(np.linalg.norm(ex.params - grid, axis=1).max()), "synthesis_ms": synth_ms}
+        if correction is not True:
+            err = np.linalg.norm(hand_positions(robot, synth[:, ex.key_frame], ex.channels) - targets, axis=1)
+            row.update(mean_error_m=float(err.mean()), max_error_m=float(err.max()))
+        if correction is not False:
+            t1 = time.perf_counter()
+            corrected = correct_key_pose(robot, synth, ex.channels, ex.key_frame, targets)
+            row["correction_ms"] = 1e3 * (time.perf_counter() - t1) / samples
+            err_c = np.linalg.norm(hand_positions(robot, corrected[:, ex.key_frame], ex.channels) - targets, axis=1)
+            row.update(corrected_mean_error_m=float(err_c.mean()), corrected_max_error_m=float(err_c.max()))
+        rows[str(n)] = row
+    goals = {}
+    if correction is not True:
+        means = [rows[str(n)]["mean_error_m"] for n in ns]
+        goals["monotonic_without_correction"] = all(a > b for a, b in zip(means, means[1:]))
+        goals["n5_mean_at_most_100mm"] = rows.get("5", {}).get("mean_error_m", 1e9) <= 0.1
+    if correction is not False:
+        goals["n5_corrected_at_most_10mm"] = rows.get("5", {}).get("corrected_mean_error_m", 1e9) <= 0.01
+    return {"gesture": "POINT", "area": POINT_AREA, "axes": "x lateral (+ left), y up, z forward",
+            "samples": samples, "arm": "left", "reachable_share": float(reachable(robot, targets).mean()),
+            "n": rows, "goals": goals}

@@ -21,7 +21,7 @@ from drivers import make_driver
 from ..clock import VirtualClock
 from ..config import load_config
 from ..executor import Executor
-from ..gesture_library import GestureLibrary
+from ..gesture_library import library_from_config
 from ..motion.blend import motion_graph_blend
 from ..motion.transition import TransitionPlanner
 from ..robot import load_description
@@ -111,7 +111,7 @@ def run(trials: int = 100, seed: int = 0, ompl: bool = True, config_path=None) -
     robot = load_description(cfg.robot_description)
     checker = SelfCollisionChecker(robot)
     checker.warm_up()
-    lib = GestureLibrary(robot, cfg.gestures_directory, RATE_HZ)
+    lib = library_from_config(cfg, robot, RATE_HZ)
     planner = TransitionPlanner(robot, checker, RATE_HZ, cfg.transition)
     rng = np.random.default_rng(seed)
     runner = _Trial(robot, lib, planner)

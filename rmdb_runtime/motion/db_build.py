@@ -26,6 +26,14 @@ from .database import GestureEntry, save_entry, write_provenance
 from .dtw import warp_to
 
 CAPTURED = {"BOW": "bow", "BYEBYE_BOTH": "wave-both-hands"}   # gesture -> Bandai content label
+# POINT and PUNCH examples: the hand placed on a grid over thesis 4.2.1's target area (our axes:
+# x lateral, y up, z forward; see bench/precision_bench.py) at two depths around its 0.4 m
+HAND_GRID_X_M = (-0.1, 0.15, 0.4)
+HAND_GRID_Y_M = (0.3, 0.55, 0.8)
+HAND_GRID_Z_M = (0.3, 0.45)
+HAND_GESTURES = ("POINT", "PUNCH")
+FAR_M = 2.0              # the authored arm aims at a far point along the shoulder->target ray
+HAND_IK_ITERATIONS = 40
 EXAMPLES_PER_CAPTURED = 12
 MIN_EXAMPLES = 10
 VARIATION_KNOBS = ("amplitude", "speed")
@@ -100,20 +108,14 @@ def build_captured(robot, data_dir: Path, progress=print) -> tuple[list[GestureE
 
 
 def _variations(g) -> tuple[list[dict], tuple[str, ...]]:
-    """Parameter sets for the authored gesture g: a grid over its Table 3.2 parameters, else
-    over amplitude and timing; at least MIN_EXAMPLES."""
+    """Parameter sets for the authored gesture g (POINT and PUNCH: `hand_examples`): a grid
+    over its Table 3.2 parameters, else over amplitude and timing; at least MIN_EXAMPLES.
+    One-hand gestures are stored left-handed; synthesis mirrors them for the right."""
     params = {k: p for k, p in g.parameters.items() if k not in ("speed", "side", "repeats", "alpha", "amplitude")}
-    if g.name in ("POINT", "PUNCH"):
-        params = {k: p for k, p in params.items() if k in ("x", "y", "z")}
     if params:
         per = max(2, int(np.ceil(MIN_EXAMPLES ** (1.0 / len(params)))))
         axes = {k: np.linspace(p.lower + 0.1 * (p.upper - p.lower), p.upper - 0.1 * (p.upper - p.lower), per)
                 for k, p in params.items()}
-        if g.one_hand and "x" in axes:
-            # one-hand gestures are stored for the left hand (targets on its side); synthesis
-            # mirrors them for the right (thesis 3.4.3: either hand, chosen by the target)
-            x = g.parameters["x"]
-            axes["x"] = np.linspace(0.1 * x.upper, 0.9 * x.upper, per)
         combos = [dict(zip(axes, vals)) for vals in itertools.product(*axes.values())]
         if g.one_hand:
             combos = [dict(c, side=1.0) for c in combos]
@@ -131,6 +133,42 @@ def _variations(g) -> tuple[list[dict], tuple[str, ...]]:
     return combos, tuple(k for k in ("amplitude", "speed") if combos and k in combos[0])
 
 
+def hand_grid() -> np.ndarray:
+    return np.array([(x, y, z) for z in HAND_GRID_Z_M for y in HAND_GRID_Y_M for x in HAND_GRID_X_M])
+
+
+def hand_examples(robot, library, name: str, grid: np.ndarray):
+    """Examples of a one-hand reaching gesture (POINT, PUNCH) with the left hand at each grid
+    point at the key pose: the authored keyframes aim the arm along the shoulder->point ray
+    and look at the point; DTW aligns them to the one nearest the grid's centre; the key-pose
+    IK (`key_pose.py`, spread over the stroke) then puts the hand on the point, so the
+    example's parameter, measured by FK, is where its hand is. Returns (rendered reference,
+    frames (E, T, D), combos)."""
+    from ..robot.kinematics import marker
+    from .key_pose import correct_key_pose
+
+    g = library.keyframes[name]
+    shoulder = marker(robot, robot.neutral[None], "shoulder_l")[0]
+    head = marker(robot, robot.neutral[None], "head")[0]
+    combos = []
+    for p in grid:
+        d = (p - shoulder) / np.linalg.norm(p - shoulder)
+        far = shoulder + FAR_M * d
+        c = {k: float(np.clip(v, g.parameters[k].lower, g.parameters[k].upper))
+             for k, v in zip("xyz", far)}
+        h = p - head
+        look = {"phi": float(np.arctan2(h[0], h[2])), "theta": float(np.arctan2(h[1], np.hypot(h[0], h[2])))}
+        c.update({k: float(np.clip(v, g.parameters[k].lower, g.parameters[k].upper))
+                  for k, v in look.items() if k in g.parameters})
+        combos.append(dict(c, side=1.0))
+    rendered = [library.render_keyframes(name, c) for c in combos]
+    centre = grid.mean(axis=0)
+    ref = rendered[int(np.argmin(np.linalg.norm(grid - centre, axis=1)))]
+    frames = np.array([warp_to(ref.positions, r.positions) for r in rendered])
+    frames = correct_key_pose(robot, frames, ref.channels, ref.key_frames[0], grid, iters=HAND_IK_ITERATIONS)
+    return ref, frames, combos
+
+
 def _measure(robot, name: str, q: np.ndarray) -> np.ndarray | None:
     """Table 3.2 parameter of key poses (N, 42) by forward kinematics."""
     from ..bench.precision_bench import gaze_direction
@@ -138,8 +176,10 @@ def _measure(robot, name: str, q: np.ndarray) -> np.ndarray | None:
 
     if name == "GAZE":
         return gaze_direction(robot, q)
-    if name in ("POINT", "PUNCH"):
-        return marker(robot, q, "hand_l")          # one-hand gestures are stored left-handed
+    if name == "POINT":          # the hand, and where the face looks (one-hand: left-handed)
+        return np.concatenate([marker(robot, q, "hand_l"), gaze_direction(robot, q)], axis=1)
+    if name == "PUNCH":
+        return marker(robot, q, "hand_l")
     if name == "SHAKE_BOTH":
         return np.linalg.norm(marker(robot, q, "hand_l") - marker(robot, q, "hand_r"), axis=1)[:, None]
     return None
@@ -150,23 +190,30 @@ def build_authored(robot, library, skip=(), progress=print) -> tuple[list[Gestur
     for name in library.names():
         if name in skip:
             continue
-        g = library.gestures[name]
-        combos, knob_names = _variations(g)
-        ref = library.synthesize(name, {})
-        rendered = [library.synthesize(name, c) for c in combos]
-        frames = np.array([warp_to(ref.positions, r.positions) for r in rendered])
+        g = library.keyframes[name]
+        if name in HAND_GESTURES:
+            ref, frames, combos = hand_examples(robot, library, name, hand_grid())
+            knob_names = ()
+        else:
+            combos, knob_names = _variations(g)
+            ref = library.render_keyframes(name, {})
+            rendered = [library.render_keyframes(name, c) for c in combos]
+            frames = np.array([warp_to(ref.positions, r.positions) for r in rendered])
         key = ref.key_frames[0] if ref.key_frames else _key_frame(ref.positions)
         q = np.repeat(robot.neutral[None], len(frames), axis=0)
         q[:, ref.channels] = frames[:, key]
         measured = _measure(robot, name, q)
         if measured is not None:
-            params, pnames = measured, {"GAZE": ("phi", "theta"), "SHAKE_BOTH": ("l",)}.get(name, ("x", "y", "z"))
+            params = measured
+            pnames = {"GAZE": ("phi", "theta"), "SHAKE_BOTH": ("l",),
+                      "POINT": ("x", "y", "z", "face_phi", "face_theta")}.get(name, ("x", "y", "z"))
         else:
             params = np.array([[c.get(k, np.nan) for k in knob_names] for c in combos]).reshape(len(combos), -1)
             pnames = tuple(f"variation_{k}" for k in knob_names)
         sources = tuple(f"{g.path.name} " + ", ".join(f"{k}={v:.3f}" for k, v in c.items()) for c in combos)
         entries.append(GestureEntry(name, tuple(robot.channels[c].name for c in ref.channels), frames, key,
-                                    params, pnames, sources, ref.rate_hz, "authored"))
+                                    params, pnames, sources, ref.rate_hz, "authored",
+                                    g.cycle_frames(robot, ref.rate_hz)))
         prov[name] = {"source": "authored keyframes", "file": f"database/gestures/{g.path.name}",
                       "examples": len(frames), "varied": list(combos[0].keys()) if combos else []}
         progress(f"{name}: {len(frames)} authored examples")

@@ -81,6 +81,23 @@ class KeyframeGesture:
 
     def render(self, robot, rate_hz: float, params: dict | None = None) -> Trajectory:
         given = self.resolve_params(params)
+        ch, seq_k, times, knots = self._timeline(robot, given)
+        n = int(round(times[-1] * rate_hz)) + 1
+        t = np.arange(n) / rate_hz
+        seg = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2) \
+            if len(times) > 1 else np.zeros(n, dtype=int)
+        if len(times) > 1:
+            span = times[seg + 1] - times[seg]
+            s = min_jerk(np.where(span > 0, (t - times[seg]) / np.where(span > 0, span, 1), 1.0))
+            pos = knots[seg] + s[:, None] * (knots[seg + 1] - knots[seg])
+        else:
+            pos = knots[[0]]
+        key = int(np.argmin(np.abs(t - times[seq_k.index(self.key_pose)]))) if self.key_pose in seq_k else 0
+        return Trajectory(self.name, ch, pos, rate_hz, given, (key,), self.hold_end, self.approach_s)
+
+    def _timeline(self, robot, given: dict) -> tuple[np.ndarray, list[int], np.ndarray, np.ndarray]:
+        """Channels, keyframe play order, knot times (s) and knot poses for resolved parameters
+        (`given` gains the chosen side of a one-hand gesture)."""
         p = dict(given)
         if self.derive:
             p.update(DERIVATIONS[self.derive](p, robot))
@@ -103,18 +120,20 @@ class KeyframeGesture:
         knots = np.array([neutral + amplitude * self._offsets(k, p, flip) for k in seq_k])
         knots = np.clip(knots, robot.lower[ch], robot.upper[ch])
         times = self._respect_velocity(np.array(seq_t) / speed, knots, robot.velocity_limit[ch])
-        n = int(round(times[-1] * rate_hz)) + 1
-        t = np.arange(n) / rate_hz
-        seg = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2) \
-            if len(times) > 1 else np.zeros(n, dtype=int)
-        if len(times) > 1:
-            span = times[seg + 1] - times[seg]
-            s = min_jerk(np.where(span > 0, (t - times[seg]) / np.where(span > 0, span, 1), 1.0))
-            pos = knots[seg] + s[:, None] * (knots[seg + 1] - knots[seg])
-        else:
-            pos = knots[[0]]
-        key = int(np.argmin(np.abs(t - times[seq_k.index(self.key_pose)]))) if self.key_pose in seq_k else 0
-        return Trajectory(self.name, ch, pos, rate_hz, given, (key,), self.hold_end, self.approach_s)
+        return ch, seq_k, times, knots
+
+    def cycle_frames(self, robot, rate_hz: float) -> tuple[int, int, int] | None:
+        """Where the default rendering repeats its cycle: (frame of the first pass's last
+        cycle keyframe, frames per cycle, repeats), or None without a repeated cycle."""
+        given = self.resolve_params({})
+        repeats = int(given.get("repeats", 1))
+        if not self.cycle or repeats < 2:
+            return None
+        _, _, times, _ = self._timeline(robot, given)
+        c0, c1 = self.cycle
+        first, second = c1, c1 + (c1 - c0 + 1)            # indices into the play order
+        start = int(round(times[first] * rate_hz))
+        return start, int(round(times[second] * rate_hz)) - start, repeats
 
     @staticmethod
     def _respect_velocity(times: np.ndarray, knots: np.ndarray, vmax: np.ndarray) -> np.ndarray:

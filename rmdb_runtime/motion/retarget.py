@@ -34,6 +34,7 @@ REQUIRED = ("pelvis", "neck", "head", "shoulder_l", "elbow_l", "wrist_l", "shoul
 FD_STEP_RAD = 1e-4
 DAMPING = 1e-3
 SMOOTH_FRAMES = 5
+VELOCITY_SHARE = 0.9     # retargeted motion stays under this share of each velocity limit
 
 
 @dataclass
@@ -84,6 +85,23 @@ def _smooth(x: np.ndarray, k: int) -> np.ndarray:
     return np.stack([np.convolve(xp[:, c], kernel, mode="valid") for c in range(x.shape[1])], axis=1)
 
 
+def limit_velocity(q: np.ndarray, vmax: np.ndarray, rate_hz: float) -> np.ndarray:
+    """Frames (T, D) with every step within vmax / rate_hz, in a forward and a backward pass
+    averaged, so the limited motion neither lags nor leads. A capture the valves cannot follow
+    (a fast wave, an IK branch flip near a joint limit) becomes the fastest motion they can."""
+    step = vmax / rate_hz
+
+    def one_way(x):
+        out = x.copy()
+        for k in range(1, len(x)):
+            out[k] = out[k - 1] + np.clip(x[k] - out[k - 1], -step, step)
+        return out
+
+    fwd = one_way(q)
+    bwd = one_way(q[::-1])[::-1]
+    return one_way(0.5 * (fwd + bwd))       # the average of two feasible paths, made feasible
+
+
 def retarget(seq: MarkerSequence, robot, correspondences: dict[str, str]) -> Retargeted:
     """`correspondences` maps each robot marker of REQUIRED to a marker of the capture."""
     missing = [m for m in REQUIRED if m not in correspondences]
@@ -118,6 +136,7 @@ def retarget(seq: MarkerSequence, robot, correspondences: dict[str, str]) -> Ret
         if stage == 0:       # continuity: smooth the independent per-frame solutions, refine
             qv = _smooth(qv, SMOOTH_FRAMES)
             qv = np.clip(qv, robot.lower, robot.upper)
+    qv = limit_velocity(qv, VELOCITY_SHARE * robot.velocity_limit, seq.rate_hz)
     q[ok] = qv
     # residual at the elbows and wrists against the normalised targets
     res = []

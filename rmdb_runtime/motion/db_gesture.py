@@ -1,0 +1,154 @@
+"""A gesture synthesised from the motion database (thesis 3.4.3, eq. 3.10), behind the same
+interface as an authored keyframe gesture (name, layer, parameters, render).
+
+For a request the gesture's examples are blended with Welsch weights over the parameters the
+database measured (`synthesis.ExampleSet`):
+  POINT, PUNCH   the hand's position at the key pose: the target itself when the examples
+                 reach that far, else the point on the shoulder->target ray as far out as they
+                 go (pointing at someone across the room)
+  GAZE           (phi, theta);  SHAKE_BOTH  the hands' distance l
+  authored       their variation knobs (amplitude, the target angles of FLEX_MUSCLE)
+  captured       (BOW, the two-hand wave) no parameter: the DTW-aligned mean of the examples,
+                 scaled about its first frame by `amplitude`
+Then, beyond the thesis: one-hand gestures are mirrored onto the hand on the target's side (the
+database stores them left-handed); POINT and PUNCH get the key-pose correction of
+`key_pose.py` when configured; `repeats` re-tiles the repeated cycle; `speed` resamples in
+time, slowed further where a channel's velocity limit requires it; every frame is clipped to
+the joint limits.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..robot.kinematics import marker
+from .database import GestureEntry
+from .key_pose import correct_key_pose
+from .keyframes import KeyframeGesture
+from .mirror import mirror
+from .synthesis import ExampleSet
+from .trajectory import Trajectory
+
+HAND_TARGET = ("x", "y", "z")
+VELOCITY_MARGIN = 0.95     # slow a resampled gesture until every channel is under this share
+
+
+@dataclass(frozen=True)
+class SynthesisOptions:
+    correction: frozenset = frozenset({"POINT", "PUNCH"})   # gestures that get the key-pose IK
+    c_steps2: float | None = None                            # Welsch c; None: synthesis default
+
+
+class DatabaseGesture:
+    def __init__(self, spec: KeyframeGesture, entry: GestureEntry, robot, options: SynthesisOptions):
+        self.spec, self.entry, self.options = spec, entry, options
+        self.name, self.description, self.layer = spec.name, spec.description, spec.layer
+        self.path, self.parameters, self.one_hand = spec.path, spec.parameters, spec.one_hand
+        self.channels = list(entry.channels)
+        self.source = f"motion database: {entry.n_examples} examples ({entry.origin})"
+        self._ch = robot.indices(entry.channels)
+        names = list(entry.param_names)
+        self._hand = all(p in names for p in HAND_TARGET)
+        # the blend's parameters: measured ones, and variation knobs the request can set (speed
+        # is applied by resampling, so examples differing only in speed are averaged)
+        self._dims, self._keys = [], []
+        for k, pname in enumerate(names):
+            base = pname.removeprefix("variation_")
+            if base in spec.parameters and base not in ("speed", "repeats", "side"):
+                self._dims.append(k)
+                self._keys.append(base)
+        params = entry.params[:, self._dims] if self._dims else np.zeros((entry.n_examples, 0))
+        lo = params.min(axis=0) if params.size else np.zeros(0)
+        hi = params.max(axis=0) if params.size else np.zeros(0)
+        self._set = ExampleSet(self.name, self._ch, entry.frames, entry.key_frame, params, tuple(self._keys),
+                               lo, np.maximum(hi, lo + 1e-6), options.c_steps2)
+        if self._hand:
+            self._shoulder = marker(robot, robot.neutral[None], "shoulder_l")[0]
+            hands = entry.params[:, [names.index(p) for p in HAND_TARGET]]
+            self._reach_m = float(np.linalg.norm(hands - self._shoulder, axis=1).max())
+
+    def resolve_params(self, params):
+        return self.spec.resolve_params(params)
+
+    def hand_target(self, target_l: np.ndarray) -> np.ndarray:
+        """Where the (left) hand goes for a target in the left arm's frame of the room."""
+        d = target_l - self._shoulder
+        dist = float(np.linalg.norm(d))
+        if dist <= self._reach_m:
+            return target_l
+        return self._shoulder + d * (self._reach_m / max(dist, 1e-9))
+
+    def weights(self, given: dict) -> np.ndarray:
+        """Eq. 3.10 weights for a resolved request (left-side coordinates)."""
+        if not self._dims:
+            return np.full(self.entry.n_examples, 1.0 / self.entry.n_examples)
+        return self._set.weights(self._target(given))
+
+    def _side(self, given: dict) -> float:
+        side = given.get("side", 0.0)
+        if side == 0.0:
+            side = -1.0 if given.get("x", 0.0) < 0 else 1.0
+        return side
+
+    def _target(self, given: dict) -> np.ndarray:
+        t = np.array([given[k] for k in self._keys], dtype=float)
+        if self._hand:
+            j = [self._keys.index(p) for p in HAND_TARGET]
+            xyz = t[j].copy()
+            if self._side(given) < 0:
+                xyz[0] = -xyz[0]          # stored left-handed: a target on the right, mirrored
+            t[j] = self.hand_target(xyz)
+        return t
+
+    def blend(self, robot, given: dict) -> np.ndarray:
+        """Eq. 3.10 for resolved parameters, then amplitude and the key-pose correction:
+        (T, D) frames over the stored (left-handed) channels, in the examples' time base."""
+        e = self.entry
+        frames = np.tensordot(self.weights(given), e.frames, axes=1)     # (T, D)
+        if not self._dims and "amplitude" in given:
+            a = given["amplitude"] / self.parameters["amplitude"].default
+            frames = frames[0] + a * (frames - frames[0])
+        if self._hand and self.name in self.options.correction:
+            hand = self._target(given)[[self._keys.index(p) for p in HAND_TARGET]]
+            frames = correct_key_pose(robot, frames[None], self._ch, e.key_frame, hand[None])[0]
+        return frames
+
+    def render(self, robot, rate_hz: float, params: dict | None = None) -> Trajectory:
+        given = self.resolve_params(params)
+        e = self.entry
+        frames = self.blend(robot, given)
+        key = e.key_frame
+        ch = self._ch
+        if self.one_hand:
+            side = self._side(given)
+            given["side"] = side
+            if side < 0:
+                ch, frames = mirror(robot, ch, frames)
+        frames, key = self._repeat(frames, key, int(given.get("repeats", 0)))
+        frames = np.clip(frames, robot.lower[ch], robot.upper[ch])
+        speed = given.get("speed", 1.0)
+        traj = Trajectory(self.name, ch, frames, e.rate_hz * speed, given, (key,),
+                          self.spec.hold_end, self.spec.approach_s)
+        if traj.n_frames > 1:
+            peak = np.abs(np.diff(frames, axis=0)).max(axis=0) * traj.rate_hz / robot.velocity_limit[ch]
+            over = float(peak.max()) / VELOCITY_MARGIN
+            if over > 1.0:
+                traj = Trajectory(self.name, ch, frames, traj.rate_hz / over, given, (key,),
+                                  self.spec.hold_end, self.spec.approach_s)
+        return traj.resampled(rate_hz)
+
+    def _repeat(self, frames: np.ndarray, key: int, repeats: int) -> tuple[np.ndarray, int]:
+        """Play the repeated cycle `repeats` times instead of the examples' own count."""
+        if self.entry.cycle is None or repeats <= 0:
+            return frames, key
+        start, period, stored = self.entry.cycle
+        if repeats == stored or period <= 0 or start + (stored - 1) * period > len(frames):
+            return frames, key
+        cycle = frames[start:start + period]
+        tail = frames[start + (stored - 1) * period:]
+        out = np.concatenate([frames[:start]] + [cycle] * (repeats - 1) + [tail])
+        if key >= start + (stored - 1) * period:
+            key += (repeats - stored) * period
+        return out, min(key, len(out) - 1)

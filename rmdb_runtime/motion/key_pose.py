@@ -1,0 +1,43 @@
+"""Beyond the thesis: key-pose correction of a blended one-hand gesture (issue 6).
+
+The Welsch blend of eq. 3.10 lands the hand near, not on, the requested target (the error
+thesis 4.2.1 measures). A few damped-least-squares IK steps at the key pose move the hand onto
+the target; the change is spread over the stroke with a min-jerk ramp (0 at the start, 1 from
+the key frame on) so the blend keeps its shape and the hold keeps the corrected pose.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..robot.kinematics import marker
+from .blend import min_jerk
+from .retarget import _ik
+
+ARM_JOINTS = ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow")
+IK_ITERATIONS = 15
+
+
+def hand_positions(robot, frames_at_key: np.ndarray, channels: np.ndarray, side: str = "l") -> np.ndarray:
+    """(N, D) key poses over `channels` (other channels at neutral) -> (N, 3) hand positions."""
+    q = np.repeat(robot.neutral[None], len(frames_at_key), axis=0)
+    q[:, channels] = frames_at_key
+    return marker(robot, q, f"hand_{side}")
+
+
+def correct_key_pose(robot, frames: np.ndarray, channels: np.ndarray, key: int, targets: np.ndarray,
+                     side: str = "l", iters: int = IK_ITERATIONS) -> np.ndarray:
+    """frames (N, T, D) over `channels`, hand targets (N, 3) -> corrected frames, clipped to
+    the joint limits. Only the arm joints the gesture drives are moved."""
+    present = set(int(c) for c in channels)
+    joints = [f"{j}_{side}" for j in ARM_JOINTS if robot.index(f"{j}_{side}") in present]
+    if not joints:
+        return frames
+    q = np.repeat(robot.neutral[None], frames.shape[0], axis=0)
+    q[:, channels] = frames[:, key]
+    before = q.copy()
+    q = _ik(robot, q, joints, [f"hand_{side}"], np.asarray(targets, dtype=float)[:, None, :], iters=iters)
+    dq = (q - before)[:, channels]                                   # (N, D)
+    ramp = min_jerk(np.clip(np.arange(frames.shape[1]) / max(key, 1), 0.0, 1.0))
+    out = frames + ramp[None, :, None] * dq[:, None, :]
+    return np.clip(out, robot.lower[channels], robot.upper[channels])
