@@ -16,6 +16,7 @@ from .retarget import _ik
 
 ARM_JOINTS = ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow")
 IK_ITERATIONS = 15
+IK_TOLERANCE_M = 2e-4      # a fifth of a millimetre: well inside the pneumatic arm's repeatability
 
 
 def hand_positions(robot, frames_at_key: np.ndarray, channels: np.ndarray, side: str = "l") -> np.ndarray:
@@ -26,7 +27,7 @@ def hand_positions(robot, frames_at_key: np.ndarray, channels: np.ndarray, side:
 
 
 def correct_key_pose(robot, frames: np.ndarray, channels: np.ndarray, key: int, targets: np.ndarray,
-                     side: str = "l", iters: int = IK_ITERATIONS) -> np.ndarray:
+                     side: str = "l", iters: int = IK_ITERATIONS, tol_m: float = IK_TOLERANCE_M) -> np.ndarray:
     """frames (N, T, D) over `channels`, hand targets (N, 3) -> corrected frames, clipped to
     the joint limits. Only the arm joints the gesture drives are moved."""
     present = set(int(c) for c in channels)
@@ -36,7 +37,8 @@ def correct_key_pose(robot, frames: np.ndarray, channels: np.ndarray, key: int, 
     q = np.repeat(robot.neutral[None], frames.shape[0], axis=0)
     q[:, channels] = frames[:, key]
     before = q.copy()
-    q = _ik(robot, q, joints, [f"hand_{side}"], np.asarray(targets, dtype=float)[:, None, :], iters=iters)
+    q = _ik(robot, q, joints, [f"hand_{side}"], np.asarray(targets, dtype=float)[:, None, :],
+            iters=iters, tol_m=tol_m)
     dq = (q - before)[:, channels]                                   # (N, D)
     ramp = min_jerk(np.clip(np.arange(frames.shape[1]) / max(key, 1), 0.0, 1.0))
     out = frames + ramp[None, :, None] * dq[:, None, :]

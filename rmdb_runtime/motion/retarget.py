@@ -52,24 +52,26 @@ def _marker_index(robot) -> dict[str, int]:
     return {name: k for k, (name, _f, _o) in enumerate(robot.markers)}
 
 
-def _ik(robot, q, joints, names, targets, iters=25):
-    """Batched damped least squares: move `joints` so markers `names` reach targets (N, M, 3)."""
+def _ik(robot, q, joints, names, targets, iters=25, tol_m=1e-6):
+    """Batched damped least squares: move `joints` so markers `names` reach targets (N, M, 3),
+    stopping early once every residual is under tol_m."""
     idx = robot.indices(joints)
     mi = _marker_index(robot)
     cols = [mi[n] for n in names]
     lo, hi = robot.lower[idx], robot.upper[idx]
     n = q.shape[0]
     eye = np.eye(len(idx))[None]
+    k = len(idx)
     for _ in range(iters):
-        m = marker_positions(robot, q)[:, cols]                      # (N, M, 3)
-        r = (targets - m).reshape(n, -1)
-        if np.abs(r).max() < 1e-6:
+        # q and its k finite-difference perturbations in one forward-kinematics batch
+        qs = np.repeat(q[None], k + 1, axis=0)                       # (k+1, N, 42)
+        qs[1 + np.arange(k), :, idx] += FD_STEP_RAD
+        ms = marker_positions(robot, qs.reshape(-1, q.shape[1]))[:, cols].reshape(k + 1, n, -1)
+        m = ms[0]
+        r = targets.reshape(n, -1) - m
+        if np.abs(r).max() < tol_m:
             break
-        jac = np.empty((n, r.shape[1], len(idx)))
-        for j, c in enumerate(idx):
-            qp = q.copy()
-            qp[:, c] += FD_STEP_RAD
-            jac[:, :, j] = (marker_positions(robot, qp)[:, cols] - m).reshape(n, -1) / FD_STEP_RAD
+        jac = np.transpose((ms[1:] - m[None]) / FD_STEP_RAD, (1, 2, 0))   # (N, 3M, k)
         jt = np.transpose(jac, (0, 2, 1))
         dq = np.linalg.solve(jt @ jac + DAMPING * eye, (jt @ r[:, :, None]))[:, :, 0]
         q[:, idx] = np.clip(q[:, idx] + dq, lo, hi)
