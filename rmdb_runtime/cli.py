@@ -469,6 +469,12 @@ def cmd_plot(args) -> int:
             info = c.plot_histogram(args.capture, args.codebook, args.data, args.out)
         print(f"wrote {info['out']}")
         return 0
+    if args.plot_cmd == "coverage":
+        from .plots import plot_coverage
+
+        info = plot_coverage(args.out, args.gesture, args.n, args.samples, config_path=args.config)
+        print(f"wrote {info['out']} (n = {info['n']}, mean error {info['mean_error']:.3f} {info['unit']})")
+        return 0
     from .plots import plot_transition
 
     info = plot_transition(args.out, args.from_, args.to, args.at, config_path=args.config)
@@ -583,6 +589,11 @@ def build_parser() -> argparse.ArgumentParser:
     ph.add_argument("--codebook", help="fitted codebooks (.npz from `rmdb db codebook`)")
     ph.add_argument("--data", help="fit the codebooks on FORMAT:DIR instead (default: the capture)")
     ph.add_argument("--out", default="histogram.png")
+    pc = plsub.add_parser("coverage", help="synthesised parameters over the target area (Fig. 4.13, 4.15)")
+    pc.add_argument("--gesture", default="POINT", choices=["POINT", "GAZE"])
+    pc.add_argument("--n", type=int, default=9, help="database examples (POINT: 4, 5, 9, 16; GAZE: 6, 8, 14)")
+    pc.add_argument("--samples", type=int, default=1000)
+    pc.add_argument("--out", default="coverage.png")
     pl.set_defaults(func=cmd_plot)
 
     se = sub.add_parser("sense", help="run a sensor once (calibration on site)")

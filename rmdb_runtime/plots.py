@@ -168,3 +168,57 @@ def robot_gif(path, robot, t_s: np.ndarray, q: np.ndarray, fps: float = 5.0, max
 
     os.replace(tmp, path)
     return path.name
+
+
+def plot_coverage(out_png, gesture: str = "POINT", n: int = 9, samples: int = 1000, seed: int = 0,
+                  config_path=None) -> dict:
+    """Fig. 4.13 / 4.15: where the synthesised gestures land (plus marks) for uniformly sampled
+    targets, with the n database examples' own parameters (white circles). No key-pose
+    correction: this is what the blend of eq. 3.10 alone reaches."""
+    from .atomic import atomic_open
+    from .bench import precision_bench as pb
+    from .config import load_config
+    from .gesture_library import GestureLibrary
+    from .motion.key_pose import hand_positions
+    from .robot import load_description
+
+    cfg = load_config(config_path)
+    robot = load_description(cfg.robot_description)
+    lib = GestureLibrary(robot, cfg.gestures_directory, cfg.executor.rate_hz)
+    rng = np.random.default_rng(seed)
+    if gesture.upper() == "POINT":
+        ex, _grid = pb._point_examples(robot, lib, n)
+        area = pb.POINT_AREA
+        targets = np.column_stack([rng.uniform(*area["x"], samples), rng.uniform(*area["y"], samples),
+                                   np.full(samples, area["z"])])
+        synth = np.array([ex.synthesize(t)[ex.key_frame] for t in targets])
+        got = hand_positions(robot, synth, ex.channels)[:, :2]
+        examples, labels, scale = ex.params[:, :2], ("x (lateral) [mm]", "y (height) [mm]"), 1000.0
+        err = np.linalg.norm(hand_positions(robot, synth, ex.channels) - targets, axis=1)
+    else:
+        ex = pb._gaze_examples(robot, lib, n)
+        area = pb.GAZE_AREA
+        targets = np.column_stack([rng.uniform(*area["phi"], samples), rng.uniform(*area["theta"], samples)])
+        poses = np.array([ex.synthesize(t)[0] for t in targets])
+        q = np.repeat(robot.neutral[None], samples, axis=0)
+        q[:, ex.channels] = poses
+        got = pb.gaze_direction(robot, q)
+        examples, labels, scale = ex.params, ("phi [rad]", "theta [rad]"), 1.0
+        err = np.linalg.norm(got - targets, axis=1)
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(5.2, 5.6))
+    ax.plot(got[:, 0] * scale, got[:, 1] * scale, "+", ms=4, color="tab:blue", label="synthesised")
+    ax.plot(examples[:, 0] * scale, examples[:, 1] * scale, "o", ms=11, mfc="white", mec="k",
+            label=f"database examples (n = {n})")
+    ax.set_xlabel(labels[0])
+    ax.set_ylabel(labels[1])
+    unit = "mm" if scale > 1 else "rad"
+    ax.set_title(f"{gesture.upper()}: reachable parameters, mean error {err.mean() * scale:.1f} {unit}")
+    ax.set_aspect("equal")
+    ax.legend(fontsize=8, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=2)
+    fig.tight_layout()
+    with atomic_open(out_png, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=110)
+    plt.close(fig)
+    return {"out": str(out_png), "gesture": gesture.upper(), "n": n, "mean_error": float(err.mean() * scale),
+            "unit": unit}

@@ -104,3 +104,25 @@ def test_config_selects_the_database_or_keyframes_only(robot, tmp_path):
     off = library_from_config(load_config(write_config(tmp_path, **{"gestures.database": None})), robot)
     assert isinstance(on.gestures["BOW"], DatabaseGesture)
     assert not isinstance(off.gestures["BOW"], DatabaseGesture)
+
+
+def test_the_daemon_points_from_the_database_and_the_mock_hand_arrives(daemon, robot):
+    import json
+
+    from conftest import rmdb
+
+    cfg, proc, tmp = daemon
+    c = ["--config", str(cfg)]
+    listing = rmdb(*c, "gesture", "--list", "--json")
+    assert listing.returncode == 0, listing.stderr
+    r = rmdb(*c, "gesture", "POINT", "--param", "x=0.3", "--param", "y=0.4", "--param", "z=0.5", "--wait")
+    assert r.returncode == 0, r.stderr
+    rmdb(*c, "stop")
+    proc.terminate()
+    proc.wait(30)
+    rec = np.load(tmp / "record.npz")
+    q = rec["measured"]          # the simulated pneumatic robot's own joint angles
+    hands = marker(robot, q, "hand_l")
+    # the mock robot's hand, lagging the setpoints, still comes within 2 cm of the target
+    assert np.linalg.norm(hands - [0.3, 0.4, 0.5], axis=1).min() < 0.02
+    assert "motion database" in listing.stdout

@@ -1,5 +1,7 @@
 """`rmdb bench synthesis`: time to synthesise one gesture from the motion database (eq. 3.10
-over all its aligned examples), per gesture, at random parameters inside the examples' range."""
+over all its aligned examples), per gesture, at random parameters inside the examples' range;
+and the whole library call the executor waits for (blend, mirroring, key-pose correction,
+repeats and resampling) at random parameters inside each gesture's declared range."""
 
 from __future__ import annotations
 
@@ -28,8 +30,33 @@ def _synthesis_ms(frames: np.ndarray, e, params, names, targets) -> np.ndarray:
     return np.array(out) * 1e3
 
 
+def _library_ms(directory, repeats: int, rng) -> dict[str, np.ndarray]:
+    from ..config import load_config
+    from ..gesture_library import GestureLibrary, SynthesisOptions
+    from ..robot import load_description
+
+    cfg = load_config(None)
+    robot = load_description(cfg.robot_description)
+    lib = GestureLibrary(robot, cfg.gestures_directory, cfg.executor.rate_hz, directory,
+                         SynthesisOptions(correction=frozenset(cfg.gesture_correction)))
+    out = {}
+    for name in lib.names():
+        spec = lib.info(name)["parameters"]
+        lib.synthesize(name)                                  # first call: caches
+        ms = []
+        for _ in range(repeats):
+            params = {k: (int(rng.integers(p["min"], p["max"] + 1)) if p["integer"]
+                          else float(rng.uniform(p["min"], p["max"]))) for k, p in spec.items()}
+            t0 = time.perf_counter()
+            lib.synthesize(name, params)
+            ms.append(time.perf_counter() - t0)
+        out[name] = np.array(ms) * 1e3
+    return out
+
+
 def run(directory=None, repeats: int = 200, seed: int = 0) -> dict:
-    db = load_database(directory or DEFAULT_DB)
+    directory = directory or DEFAULT_DB
+    db = load_database(directory)
     rng = np.random.default_rng(seed)
     rows = {}
     for name, e in db.items():
@@ -44,5 +71,8 @@ def run(directory=None, repeats: int = 200, seed: int = 0) -> dict:
         rows[name] = {"examples": e.n_examples, "frames": int(e.frames.shape[1]), "channels": len(e.channels),
                       "ms_p50": float(np.percentile(ms, 50)), "ms_p99": float(np.percentile(ms, 99)),
                       "ms_p99_26dof": float(np.percentile(ms26, 99))}
+    for name, ms in _library_ms(directory, max(1, repeats // 4), rng).items():
+        rows[name].update(library_ms_p50=float(np.percentile(ms, 50)), library_ms_p99=float(np.percentile(ms, 99)))
     worst = max(max(r["ms_p99"], r["ms_p99_26dof"]) for r in rows.values())
-    return {"gestures": rows, "worst_p99_ms": worst, "goal_under_2ms": worst < 2.0}
+    return {"gestures": rows, "worst_p99_ms": worst, "goal_under_2ms": worst < 2.0,
+            "library_worst_p99_ms": max(r["library_ms_p99"] for r in rows.values())}
