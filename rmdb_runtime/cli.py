@@ -376,8 +376,10 @@ def cmd_db(args) -> int:
             cfg = load_config(args.config)
             robot = load_description(cfg.robot_description)
             lib = GestureLibrary(robot, cfg.gestures_directory, cfg.executor.rate_hz)
-            result = db_build.build(args.out, args.data, robot, lib,
-                                    progress=lambda m: print(m, file=sys.stderr))
+            from .motion.build_spec import load_build_spec
+
+            spec = load_build_spec(args.build_spec, args.data)
+            result = db_build.build(args.out, spec, robot, lib, progress=lambda m: print(m, file=sys.stderr))
         _emit_json(result, args.json or "-")
         return 0
     if args.db_cmd == "evaluate":
@@ -631,7 +633,10 @@ def build_parser() -> argparse.ArgumentParser:
     dbb.add_argument("--out", required=True)
     dbb.add_argument("--data", default=str(Path(os.environ.get(
         "RMDB_SHARED_DATA", Path(__file__).resolve().parents[1].parent / "shared" / "data"))),
-        help="capture root with bandai/ (default: ../shared/data)")
+        help="the root the build specification's capture paths are relative to (default: ../shared/data)")
+    dbb.add_argument("--config", dest="build_spec", default=str(Path(__file__).resolve().parents[1] / "database"
+                                                                / "build.yaml"),
+                     help="build specification: captures, captured gestures, references (default: database/build.yaml)")
     dbb.add_argument("--json", nargs="?", const="-", metavar="OUT")
     dbi = dbsub.add_parser("info", help="gestures, example counts, parameter ranges, sources")
     dbi.add_argument("directory", nargs="?", default="database/motion")

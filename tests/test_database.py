@@ -51,15 +51,40 @@ def test_authored_build_is_deterministic_and_measures_parameters_by_kinematics(r
 
 @pytest.mark.data
 def test_captured_gestures_are_found_by_the_classifier_and_retargeted(robot, shared_data):
+    from rmdb_runtime.motion.build_spec import load_build_spec
     from rmdb_runtime.motion.db_build import build_captured
 
-    entries, prov, skipped = build_captured(robot, shared_data, progress=lambda m: None)
+    from rmdb_runtime.motion.build_spec import Clip
+
+    spec = load_build_spec(REPO / "database" / "build.yaml", shared_data)
+    # a labelled clip the robot cannot follow: the overhead "active" wave, beyond the arm limits
+    overhead = shared_data / "bandai" / "set2" / "dataset-2_wave-both-hands_active_001.bvh"
+    spec.captured["BYEBYE_BOTH"].labelled = [Clip("bvh", overhead, 0.0, 5.0)]
+    entries, prov, skipped, rejected = build_captured(robot, spec, progress=lambda m: None)
     bow = next(e for e in entries if e.name == "BOW")
     assert bow.n_examples >= 10
     hits, total = map(int, prov["BOW"]["found_spans_with_the_label"].split("/"))
     assert hits >= 0.6 * total                      # most found spans are labelled bows
     pitch = bow.frames[:, :, list(bow.channels).index("torso_pitch")]
     assert np.median(pitch.max(axis=1) - pitch[:, 0]) > 0.2     # the examples bow
+    # ... is rejected with its error and listed; the wave still has its examples from the search
+    assert all(r["error_m"] > spec.retarget_max_error_m for r in rejected)
+    assert any(r["span"].startswith(overhead.name) for r in rejected)
+    wave = next(e for e in entries if e.name == "BYEBYE_BOTH")
+    assert wave.n_examples >= 10 and not any("(labelled)" in s for s in wave.sources)
+
+
+def test_a_bad_build_specification_names_its_file_and_key(tmp_path):
+    from rmdb_runtime.errors import RmdbError
+    from rmdb_runtime.motion.build_spec import load_build_spec
+
+    bad = tmp_path / "build.yaml"
+    bad.write_text("captures: [{source: 'bvh:x'}]\ncaptured:\n  BOW: {reference: 'wav:bow.wav'}\n")
+    with pytest.raises(RmdbError, match=r"build.yaml: captured.BOW.reference: expected FORMAT:FILE"):
+        load_build_spec(bad, tmp_path)
+    bad.write_text("captured:\n  BOW: {reference: 'bvh:a.bvh', labelled: ['bvh:b.bvh']}\n")
+    with pytest.raises(RmdbError, match=r"captured.BOW.labelled\[0\]: a labelled clip needs its span"):
+        load_build_spec(bad, tmp_path)
 
 
 def test_cli_db_info_lists_the_shipped_database():

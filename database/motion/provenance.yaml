@@ -2,7 +2,8 @@ attribution: 'Captured gestures are derived from the Bandai-Namco-Research-Motio
   (Kobayashi et al. 2023), CC BY-NC 4.0: non-commercial use only, with attribution.'
 gestures:
   BOW:
-    data: Bandai-Namco-Research-Motiondataset (CC BY-NC 4.0)
+    data: 'Captured gestures are derived from the Bandai-Namco-Research-Motiondataset
+      (Kobayashi et al. 2023), CC BY-NC 4.0: non-commercial use only, with attribution.'
     examples: 12
     found_spans_with_the_label: 9/12
     reference: dataset-1_bow_active_001.bvh
@@ -15,10 +16,11 @@ gestures:
     - amplitude
     - speed
   BYEBYE_BOTH:
-    data: Bandai-Namco-Research-Motiondataset (CC BY-NC 4.0)
+    data: 'Captured gestures are derived from the Bandai-Namco-Research-Motiondataset
+      (Kobayashi et al. 2023), CC BY-NC 4.0: non-commercial use only, with attribution.'
     examples: 12
-    found_spans_with_the_label: 11/12
-    reference: dataset-2_wave-both-hands_active_001.bvh
+    found_spans_with_the_label: 12/12
+    reference: dataset-2_wave-both-hands_normal_001.bvh
     source: captures
   FLEX_MUSCLE:
     examples: 16
@@ -132,4 +134,8 @@ gestures:
     varied:
     - amplitude
     - speed
+rejected_spans:
+- error_m: 0.1141
+  gesture: BOW
+  span: dataset-1_bow_childish_001.bvh@0.07-3.00s
 skipped_captures: []

@@ -1,10 +1,11 @@
 """`rmdb db build`: the motion database from captures and authored keyframes (thesis 3.4).
 
-Captured gestures: a labelled reference clip per gesture is searched for in every capture
-with the classification pipeline (Bag-of-motion-features, then DP refinement, which also trims
-each found span to the gesture), the best spans are retargeted onto the robot, aligned to the
-reference by DTW, and their key pose marked. Labels are used only to pick the reference and to
-report how many found spans carry the gesture's label.
+Captured gestures (the build specification, `build_spec.py`, `database/build.yaml`): a
+reference clip per gesture is searched for in every capture with the classification pipeline
+(Bag-of-motion-features, then DP refinement, which also trims each found span to the gesture),
+the best spans are retargeted onto the robot (spans it follows too poorly are rejected and
+listed), aligned to the reference by DTW, and their key pose marked; labelled clips, when
+given, join as they are. File-name labels are only counted, never needed.
 
 Authored gestures: the keyframe files under database/gestures rendered with variations (a grid
 over the gesture's Table 3.2 parameters, else amplitude and timing), aligned by DTW; each
@@ -25,7 +26,6 @@ from ..errors import RmdbError
 from .database import GestureEntry, save_entry, write_provenance
 from .dtw import warp_to
 
-CAPTURED = {"BOW": "bow", "BYEBYE_BOTH": "wave-both-hands"}   # gesture -> Bandai content label
 # POINT and PUNCH examples: the hand placed on a grid over thesis 4.2.1's target area (our axes:
 # x lateral, y up, z forward; see bench/precision_bench.py) at two depths around its 0.4 m
 HAND_GRID_X_M = (-0.1, 0.15, 0.4)
@@ -34,7 +34,6 @@ HAND_GRID_Z_M = (0.3, 0.45)
 HAND_GESTURES = ("POINT", "PUNCH")
 FAR_M = 2.0              # the authored arm aims at a far point along the shoulder->target ray
 HAND_IK_ITERATIONS = 40
-EXAMPLES_PER_CAPTURED = 12
 MIN_EXAMPLES = 10
 VARIATION_KNOBS = ("amplitude", "speed")
 _LABEL = re.compile(r"dataset-\d+_([a-z-]+)_")
@@ -62,49 +61,90 @@ def _key_frame(frames: np.ndarray) -> int:
     return int(np.argmax(np.linalg.norm(frames - frames[0], axis=1)))
 
 
-def build_captured(robot, data_dir: Path, progress=print) -> tuple[list[GestureEntry], dict, list]:
+def _slice(seq, clip):
+    """The clip's span of a loaded capture (the whole capture without a span)."""
+    if clip.start_s is None:
+        return seq, 0, seq.n_frames
+    a = max(0, int(round(clip.start_s * seq.rate_hz)))
+    b = min(seq.n_frames, int(round(clip.end_s * seq.rate_hz)))
+    if b - a < 2:
+        raise RmdbError(f"{clip.path}: span {clip.start_s}-{clip.end_s} s holds fewer than two frames")
+    return seq.with_positions(seq.positions_m[a:b]), a, b
+
+
+def build_captured(robot, spec, progress=print) -> tuple[list[GestureEntry], dict, list, list]:
+    """Examples of spec.captured from spec.captures: (entries, provenance, skipped captures,
+    rejected spans)."""
     from .classify.retrieval import MotionIndex, RetrievalConfig
-    from .mocap.load import LoadOptions, load_directory
+    from .mocap.load import LoadOptions, load_capture, load_directory
     from .mocap.skeleton_map import load_skeleton_map
     from .retarget import CHAINS, retarget
 
     seqs, skipped = [], []
-    for sub in ("set1", "set2"):
-        d = data_dir / "bandai" / sub
-        if d.is_dir():
-            loaded = load_directory(d, "bvh", LoadOptions())
-            seqs += loaded.sequences
-            skipped += loaded.skipped
-    if not seqs:
-        raise RmdbError(f"{data_dir}/bandai: no captures to build from")
-    mapping = load_skeleton_map("bandai-bvh")
-    index = MotionIndex("bomf", RetrievalConfig()).build(seqs)
+    for fmt, directory, skeleton in spec.captures:
+        if not directory.is_dir():
+            skipped.append((str(directory), "no such directory"))
+            continue
+        loaded = load_directory(directory, fmt, LoadOptions(skeleton=skeleton))
+        seqs += loaded.sequences
+        skipped += loaded.skipped
+    if not seqs and spec.captured:
+        raise RmdbError(f"{spec.path}: captures: nothing to build from "
+                        f"({', '.join(str(d) for _f, d, _s in spec.captures)})")
+    index = MotionIndex("bomf", RetrievalConfig()).build(seqs) if seqs else None
     joints = [j for chain, _ in CHAINS for j in chain]
     ch = robot.indices(joints)
-    entries, prov = [], {}
-    for gesture, label in CAPTURED.items():
-        refs = [k for k, s in enumerate(seqs) if _label(s.source) == label]
-        if not refs:
-            continue
-        ref = seqs[refs[0]]
-        spans = index.query(index.query_features(ref, 0, ref.n_frames), top=EXAMPLES_PER_CAPTURED)
-        examples, sources, labelled = [], [], 0
-        ref_q = retarget(ref, robot, mapping.retarget).q[:, ch]
+    maps: dict[str, object] = {}
+
+    def on_robot(seq):
+        if seq.skeleton not in maps:
+            maps[seq.skeleton] = load_skeleton_map(seq.skeleton).retarget
+        return retarget(seq, robot, maps[seq.skeleton])
+
+    entries, prov, rejected = [], {}, []
+    for name, g in spec.captured.items():
+        ref_full = load_capture(g.reference.path, g.reference.fmt)
+        ref, a, b = _slice(ref_full, g.reference)
+        ref_q = on_robot(ref).q[:, ch]
+        examples, sources, labelled_hits = [], [], 0
+        for clip in g.labelled:                               # given clips, taken as they are
+            part, _a, _b = _slice(load_capture(clip.path, clip.fmt), clip)
+            out = on_robot(part)
+            if out.mean_error_m > spec.retarget_max_error_m:
+                rejected.append({"gesture": name, "span": str(clip), "error_m": round(out.mean_error_m, 4)})
+                continue
+            examples.append(warp_to(ref_q, out.q[:, ch]))
+            sources.append(f"{clip} (labelled)")
+        given = {(str(c.path), c.start_s) for c in g.labelled}
+        spans = index.query(index.query_features(ref_full, a, b), top=2 * g.examples + len(g.labelled))
         for sp in spans:
+            if len(examples) >= g.examples:
+                break
             seq = seqs[sp.recording]
-            part = seq.with_positions(seq.positions_m[sp.start:sp.stop])
-            q = retarget(part, robot, mapping.retarget).q[:, ch]
-            examples.append(warp_to(ref_q, q))
-            sources.append(f"{Path(seq.source).name}@{sp.start / seq.rate_hz:.2f}-{sp.stop / seq.rate_hz:.2f}s")
-            labelled += _label(seq.source) == label
+            span = f"{Path(seq.source).name}@{sp.start / seq.rate_hz:.2f}-{sp.stop / seq.rate_hz:.2f}s"
+            if any(Path(p) == Path(seq.source) for p, _s in given):
+                continue                                      # that file's gesture is given already
+            out = on_robot(seq.with_positions(seq.positions_m[sp.start:sp.stop]))
+            if out.mean_error_m > spec.retarget_max_error_m:
+                rejected.append({"gesture": name, "span": span, "error_m": round(out.mean_error_m, 4)})
+                continue
+            examples.append(warp_to(ref_q, out.q[:, ch]))
+            sources.append(span)
+            labelled_hits += bool(g.label) and _label(seq.source) == g.label
+        if not examples:
+            raise RmdbError(f"{spec.path}: captured.{name}: no span survived retargeting")
         frames = np.array(examples)
-        entries.append(GestureEntry(gesture, tuple(joints), frames, _key_frame(frames.mean(axis=0)),
+        entries.append(GestureEntry(name, tuple(joints), frames, _key_frame(frames.mean(axis=0)),
                                     np.zeros((len(frames), 0)), (), tuple(sources), ref.rate_hz, "captures"))
-        prov[gesture] = {"source": "captures", "reference": Path(ref.source).name, "examples": len(frames),
-                         "found_spans_with_the_label": f"{labelled}/{len(frames)}",
-                         "data": "Bandai-Namco-Research-Motiondataset (CC BY-NC 4.0)"}
-        progress(f"{gesture}: {len(frames)} examples from captures ({labelled} labelled {label!r})")
-    return entries, prov, skipped
+        prov[name] = {"source": "captures", "reference": str(g.reference), "examples": len(frames)}
+        if g.label:
+            found = len(frames) - len(g.labelled)
+            prov[name]["found_spans_with_the_label"] = f"{labelled_hits}/{found}"
+        if spec.attribution:
+            prov[name]["data"] = spec.attribution
+        progress(f"{name}: {len(frames)} examples from captures"
+                 + (f" ({labelled_hits} found spans labelled {g.label!r})" if g.label else ""))
+    return entries, prov, skipped, rejected
 
 
 def _variations(g) -> tuple[list[dict], tuple[str, ...]]:
@@ -220,25 +260,22 @@ def build_authored(robot, library, skip=(), progress=print) -> tuple[list[Gestur
     return entries, prov
 
 
-def build(out_dir: str | Path, data_dir: str | Path | None, robot, library, progress=print) -> dict:
+def build(out_dir: str | Path, spec, robot, library, progress=print) -> dict:
+    """The whole database from a BuildSpec (`build_spec.py`); files written atomically."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    entries, prov, skipped = [], {}, []
-    if data_dir is not None and (Path(data_dir) / "bandai").is_dir():
-        e, p, skipped = build_captured(robot, Path(data_dir), progress)
-        entries += e
-        prov.update(p)
+    entries, prov, skipped, rejected = build_captured(robot, spec, progress)
     e, p = build_authored(robot, library, skip={x.name for x in entries}, progress=progress)
     entries += e
     prov.update(p)
     for entry in entries:
         save_entry(out, entry)
     write_provenance(out, {"gestures": prov, "skipped_captures": [{"file": f, "reason": r} for f, r in skipped],
-                           "attribution": "Captured gestures are derived from the Bandai-Namco-Research-"
-                                          "Motiondataset (Kobayashi et al. 2023), CC BY-NC 4.0: "
-                                          "non-commercial use only, with attribution."})
+                           "rejected_spans": rejected, "attribution": spec.attribution})
     from ..atomic import atomic_write_text
 
     atomic_write_text(out / "ATTRIBUTION.md", ATTRIBUTION)
+    for r in rejected:
+        progress(f"rejected {r['gesture']} span {r['span']}: retargeting error {r['error_m']} m")
     return {"out": str(out), "gestures": {e.name: e.n_examples for e in entries},
-            "skipped": len(skipped)}
+            "skipped": len(skipped), "rejected_spans": len(rejected)}
