@@ -126,3 +126,14 @@ def test_the_daemon_points_from_the_database_and_the_mock_hand_arrives(daemon, r
     # the mock robot's hand, lagging the setpoints, still comes within 2 cm of the target
     assert np.linalg.norm(hands - [0.3, 0.4, 0.5], axis=1).min() < 0.02
     assert "motion database" in listing.stdout
+
+
+def test_a_parameterless_captured_gesture_plays_its_most_typical_example_unflattened(robot, lib):
+    g = lib.gestures["BYEBYE_BOTH"]
+    e = g.entry
+    tr = lib.synthesize("BYEBYE_BOTH")
+    flat = e.frames.reshape(e.n_examples, -1)
+    typical = int(np.argmin(((flat[:, None] - flat[None]) ** 2).sum(axis=(1, 2))))
+    assert np.allclose(tr.positions, e.frames[typical])
+    # the mean of the aligned waves would have lost part of their swing; the played one keeps it
+    assert np.ptp(tr.positions, axis=0).sum() > np.ptp(e.frames.mean(axis=0), axis=0).sum()

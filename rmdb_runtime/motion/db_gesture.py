@@ -8,8 +8,10 @@ database measured (`synthesis.ExampleSet`):
                  go (pointing at someone across the room)
   GAZE           (phi, theta);  SHAKE_BOTH  the hands' distance l
   authored       their variation knobs (amplitude, the target angles of FLEX_MUSCLE)
-  captured       (BOW, the two-hand wave) no parameter: the DTW-aligned mean of the examples,
-                 scaled about its first frame by `amplitude`
+  no parameter   (BOW and the two-hand wave from captures) the medoid example, the one
+                 nearest all the others once aligned: a real, crisp motion where the mean of
+                 waves in slightly different phase would flatten them; scaled about its first
+                 frame by `amplitude`
 Then, beyond the thesis: one-hand gestures are mirrored onto the hand on the target's side (the
 database stores them left-handed); POINT and PUNCH get the key-pose correction of
 `key_pose.py` when configured; `repeats` re-tiles the repeated cycle; `speed` resamples in
@@ -64,6 +66,9 @@ class DatabaseGesture:
         hi = params.max(axis=0) if params.size else np.zeros(0)
         self._set = ExampleSet(self.name, self._ch, entry.frames, entry.key_frame, params, tuple(self._keys),
                                lo, np.maximum(hi, lo + 1e-6), options.c_steps2)
+        flat = entry.frames.reshape(entry.n_examples, -1)
+        d2 = ((flat[:, None, :] - flat[None, :, :]) ** 2).sum(axis=2)
+        self._medoid = int(np.argmin(d2.sum(axis=1)))
         if self._hand:
             self._shoulder = marker(robot, robot.neutral[None], "shoulder_l")[0]
             hands = entry.params[:, [names.index(p) for p in HAND_TARGET]]
@@ -83,7 +88,9 @@ class DatabaseGesture:
     def weights(self, given: dict) -> np.ndarray:
         """Eq. 3.10 weights for a resolved request (left-side coordinates)."""
         if not self._dims:
-            return np.full(self.entry.n_examples, 1.0 / self.entry.n_examples)
+            w = np.zeros(self.entry.n_examples)
+            w[self._medoid] = 1.0
+            return w
         return self._set.weights(self._target(given))
 
     def _side(self, given: dict) -> float:
