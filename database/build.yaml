@@ -17,7 +17,7 @@ captured:
     reference: "bvh:bandai/set2/dataset-2_wave-both-hands_normal_001.bvh"
     examples: 12
     label: wave-both-hands
-    labelled: []                      # optional clips taken as they are: FORMAT:FILE@start_s-end_s
+    labelled: []                      # optional clips taken as they are: FORMAT:FILE[@start_s-end_s]
 attribution: >-
   Captured gestures are derived from the Bandai-Namco-Research-Motiondataset (Kobayashi et al.
   2023), CC BY-NC 4.0: non-commercial use only, with attribution.

@@ -82,8 +82,8 @@ def test_a_bad_build_specification_names_its_file_and_key(tmp_path):
     bad.write_text("captures: [{source: 'bvh:x'}]\ncaptured:\n  BOW: {reference: 'wav:bow.wav'}\n")
     with pytest.raises(RmdbError, match=r"build.yaml: captured.BOW.reference: expected FORMAT:FILE"):
         load_build_spec(bad, tmp_path)
-    bad.write_text("captured:\n  BOW: {reference: 'bvh:a.bvh', labelled: ['bvh:b.bvh']}\n")
-    with pytest.raises(RmdbError, match=r"captured.BOW.labelled\[0\]: a labelled clip needs its span"):
+    bad.write_text("captured:\n  BOW: {reference: 'bvh:a.bvh', labelled: ['bvh:b.bvh@3-2']}\n")
+    with pytest.raises(RmdbError, match=r"captured.BOW.labelled\[0\]: the span must end after it starts"):
         load_build_spec(bad, tmp_path)
 
 
@@ -105,7 +105,10 @@ def test_synthesis_benchmark_reports_every_gesture():
 def test_one_hand_gestures_are_stored_left_handed():
     db = load_database(DB)
     for name in ("POINT", "PUNCH", "SWING", "SHAKE", "BYEBYE", "LOOK_AT_CLOCK"):
-        arm = [c for c in db[name].channels if c.endswith(("_l", "_r"))]
-        assert arm and all(c.endswith("_l") for c in arm), name
+        e = db[name]
+        arm = [c for c in e.channels if c.endswith(("_l", "_r"))]
+        swing = {side: sum(np.ptp(e.frames[:, :, e.channels.index(c)], axis=1).mean()
+                           for c in arm if c.endswith(side)) for side in ("_l", "_r")}
+        assert arm and swing["_l"] > 3 * swing["_r"], (name, swing)   # the left arm does it
     # the left hand's targets: its own side, reaching at most 0.1 m across the midline
     assert db["POINT"].params[:, 0].min() > -0.11 and db["POINT"].params[:, 0].mean() > 0

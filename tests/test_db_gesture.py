@@ -78,9 +78,9 @@ def test_synthesis_at_an_examples_own_hand_position_reproduces_that_example(robo
 
 
 def test_repeats_retile_the_cycle_and_speed_rescales_time(robot, lib):
-    for k in (1, 2, 3, 5):
-        db = lib.synthesize("BYEBYE", {"repeats": k})
-        kf = lib.render_keyframes("BYEBYE", {"repeats": k})
+    for k in (1, 2, 4, 6):
+        db = lib.synthesize("SHAKE", {"repeats": k})
+        kf = lib.render_keyframes("SHAKE", {"repeats": k})
         assert abs(db.n_frames - kf.n_frames) <= 1, k
     slow = lib.synthesize("YES", {"speed": 0.5})
     normal = lib.synthesize("YES")

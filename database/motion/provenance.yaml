@@ -6,6 +6,7 @@ gestures:
       (Kobayashi et al. 2023), CC BY-NC 4.0: non-commercial use only, with attribution.'
     examples: 12
     found_spans_with_the_label: 9/12
+    labelled_clips_used: 0
     reference: dataset-1_bow_active_001.bvh
     source: captures
   BYEBYE:
@@ -20,6 +21,7 @@ gestures:
       (Kobayashi et al. 2023), CC BY-NC 4.0: non-commercial use only, with attribution.'
     examples: 12
     found_spans_with_the_label: 12/12
+    labelled_clips_used: 0
     reference: dataset-2_wave-both-hands_normal_001.bvh
     source: captures
   FLEX_MUSCLE:
@@ -135,7 +137,7 @@ gestures:
     - amplitude
     - speed
 rejected_spans:
-- error_m: 0.1141
+- error_m: 0.0955
   gesture: BOW
   span: dataset-1_bow_childish_001.bvh@0.07-3.00s
 skipped_captures: []

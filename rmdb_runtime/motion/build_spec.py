@@ -46,13 +46,11 @@ class BuildSpec:
     attribution: str
 
 
-def _clip(text, root: Path, where: str, need_span: bool = False) -> Clip:
+def _clip(text, root: Path, where: str) -> Clip:
     m = _CLIP.match(str(text)) if isinstance(text, str) else None
     if not m or m["fmt"] not in FORMATS:
         raise RmdbError(f"{where}: expected FORMAT:FILE[@start_s-end_s] with FORMAT one of "
                         f"{', '.join(FORMATS)}, got {text!r}")
-    if need_span and m["a"] is None:
-        raise RmdbError(f"{where}: a labelled clip needs its span, FORMAT:FILE@start_s-end_s")
     a, b = (float(m["a"]), float(m["b"])) if m["a"] is not None else (None, None)
     if a is not None and b <= a:
         raise RmdbError(f"{where}: the span must end after it starts, got {a}-{b}")
@@ -85,8 +83,10 @@ def load_build_spec(path: str | Path, data_root: str | Path) -> BuildSpec:
         examples = g.get("examples", 12)
         if isinstance(examples, bool) or not isinstance(examples, int) or examples < 1:
             raise RmdbError(f"{where}.examples: expected a positive integer, got {examples!r}")
-        labelled = [_clip(c, root, f"{where}.labelled[{k}]", need_span=True)
-                    for k, c in enumerate(g.get("labelled") or [])]
+        labelled = [_clip(c, root, f"{where}.labelled[{k}]") for k, c in enumerate(g.get("labelled") or [])]
+        unknown = set(g) - {"reference", "examples", "label", "labelled"}
+        if unknown:
+            raise RmdbError(f"{where}: unknown key(s) {sorted(unknown)}")
         captured[str(name).upper()] = CapturedGesture(str(name).upper(), _clip(g["reference"], root, f"{where}.reference"),
                                                       examples, g.get("label"), labelled)
     err = doc.get("retarget_max_error_m", 0.08)

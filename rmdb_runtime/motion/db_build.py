@@ -78,7 +78,7 @@ def build_captured(robot, spec, progress=print) -> tuple[list[GestureEntry], dic
     from .classify.retrieval import MotionIndex, RetrievalConfig
     from .mocap.load import LoadOptions, load_capture, load_directory
     from .mocap.skeleton_map import load_skeleton_map
-    from .retarget import CHAINS, retarget
+    from .retarget import CHAINS, playable, retarget
 
     seqs, skipped = [], []
     for fmt, directory, skeleton in spec.captures:
@@ -97,23 +97,26 @@ def build_captured(robot, spec, progress=print) -> tuple[list[GestureEntry], dic
     maps: dict[str, object] = {}
 
     def on_robot(seq):
+        """(pose-fit error m, playable frames over the retargeted joints)."""
         if seq.skeleton not in maps:
             maps[seq.skeleton] = load_skeleton_map(seq.skeleton).retarget
-        return retarget(seq, robot, maps[seq.skeleton])
+        out = retarget(seq, robot, maps[seq.skeleton])
+        q, _stretch = playable(robot, out.q_fit, out.rate_hz)
+        return out.mean_error_m, q[:, ch]
 
     entries, prov, rejected = [], {}, []
     for name, g in spec.captured.items():
         ref_full = load_capture(g.reference.path, g.reference.fmt)
         ref, a, b = _slice(ref_full, g.reference)
-        ref_q = on_robot(ref).q[:, ch]
+        _err, ref_q = on_robot(ref)
         examples, sources, labelled_hits = [], [], 0
         for clip in g.labelled:                               # given clips, taken as they are
             part, _a, _b = _slice(load_capture(clip.path, clip.fmt), clip)
-            out = on_robot(part)
-            if out.mean_error_m > spec.retarget_max_error_m:
-                rejected.append({"gesture": name, "span": str(clip), "error_m": round(out.mean_error_m, 4)})
+            err, q = on_robot(part)
+            if err > spec.retarget_max_error_m:
+                rejected.append({"gesture": name, "span": str(clip), "error_m": round(err, 4)})
                 continue
-            examples.append(warp_to(ref_q, out.q[:, ch]))
+            examples.append(warp_to(ref_q, q))
             sources.append(f"{clip} (labelled)")
         given = {(str(c.path), c.start_s) for c in g.labelled}
         spans = index.query(index.query_features(ref_full, a, b), top=2 * g.examples + len(g.labelled))
@@ -124,11 +127,11 @@ def build_captured(robot, spec, progress=print) -> tuple[list[GestureEntry], dic
             span = f"{Path(seq.source).name}@{sp.start / seq.rate_hz:.2f}-{sp.stop / seq.rate_hz:.2f}s"
             if any(Path(p) == Path(seq.source) for p, _s in given):
                 continue                                      # that file's gesture is given already
-            out = on_robot(seq.with_positions(seq.positions_m[sp.start:sp.stop]))
-            if out.mean_error_m > spec.retarget_max_error_m:
-                rejected.append({"gesture": name, "span": span, "error_m": round(out.mean_error_m, 4)})
+            err, q = on_robot(seq.with_positions(seq.positions_m[sp.start:sp.stop]))
+            if err > spec.retarget_max_error_m:
+                rejected.append({"gesture": name, "span": span, "error_m": round(err, 4)})
                 continue
-            examples.append(warp_to(ref_q, out.q[:, ch]))
+            examples.append(warp_to(ref_q, q))
             sources.append(span)
             labelled_hits += bool(g.label) and _label(seq.source) == g.label
         if not examples:
@@ -136,14 +139,15 @@ def build_captured(robot, spec, progress=print) -> tuple[list[GestureEntry], dic
         frames = np.array(examples)
         entries.append(GestureEntry(name, tuple(joints), frames, _key_frame(frames.mean(axis=0)),
                                     np.zeros((len(frames), 0)), (), tuple(sources), ref.rate_hz, "captures"))
-        prov[name] = {"source": "captures", "reference": str(g.reference), "examples": len(frames)}
-        if g.label:
-            found = len(frames) - len(g.labelled)
+        prov[name] = {"source": "captures", "reference": str(g.reference), "examples": len(frames),
+                      "labelled_clips_used": sum(src.endswith("(labelled)") for src in sources)}
+        found = sum(not src.endswith("(labelled)") for src in sources)
+        if g.label and found:
             prov[name]["found_spans_with_the_label"] = f"{labelled_hits}/{found}"
         if spec.attribution:
             prov[name]["data"] = spec.attribution
-        progress(f"{name}: {len(frames)} examples from captures"
-                 + (f" ({labelled_hits} found spans labelled {g.label!r})" if g.label else ""))
+        progress(f"{name}: {len(frames)} examples from captures ({len(frames) - found} labelled clips"
+                 + (f", {labelled_hits} of {found} found spans labelled {g.label!r})" if g.label else ")"))
     return entries, prov, skipped, rejected
 
 

@@ -35,13 +35,16 @@ FD_STEP_RAD = 1e-4
 DAMPING = 1e-3
 SMOOTH_FRAMES = 5
 VELOCITY_SHARE = 0.9     # retargeted motion stays under this share of each velocity limit
+MAX_STRETCH = 2.0        # a capture too fast for the valves is played at most this much slower
 
 
 @dataclass
 class Retargeted:
-    q: np.ndarray              # (T, 42) channel frames, unlisted channels at neutral
-    error_m: np.ndarray        # (T,) RMS elbow/wrist residual after normalisation
+    q: np.ndarray              # (T, 42) channel frames, unlisted channels at neutral, within
+                               # the velocity limits (limit_velocity)
+    error_m: np.ndarray        # (T,) RMS elbow/wrist residual of the pose fit, after normalisation
     rate_hz: float
+    q_fit: np.ndarray | None = None   # the fitted poses before any velocity limiting
 
     @property
     def mean_error_m(self) -> float:
@@ -116,7 +119,7 @@ def retarget(seq: MarkerSequence, robot, correspondences: dict[str, str]) -> Ret
     q = np.repeat(robot.neutral[None], t, axis=0)
     err = np.full(t, np.nan)
     if not ok.any():
-        return Retargeted(q, err, seq.rate_hz)
+        return Retargeted(q, err, seq.rate_hz, q.copy())
     qv = q[ok]
     neutral = marker_positions(robot, robot.neutral[None])[0]
     length = {(a, b): float(np.linalg.norm(neutral[mi[b]] - neutral[mi[a]]))      # the robot's own
@@ -138,9 +141,10 @@ def retarget(seq: MarkerSequence, robot, correspondences: dict[str, str]) -> Ret
         if stage == 0:       # continuity: smooth the independent per-frame solutions, refine
             qv = _smooth(qv, SMOOTH_FRAMES)
             qv = np.clip(qv, robot.lower, robot.upper)
-    qv = limit_velocity(qv, VELOCITY_SHARE * robot.velocity_limit, seq.rate_hz)
-    q[ok] = qv
-    # residual at the elbows and wrists against the normalised targets
+    q_fit = q.copy()
+    q_fit[ok] = qv
+    q[ok] = limit_velocity(qv, VELOCITY_SHARE * robot.velocity_limit, seq.rate_hz)
+    # residual of the pose fit at the elbows and wrists against the normalised targets
     res = []
     m = marker_positions(robot, qv)
     for _joints, segments in CHAINS[2:]:
@@ -150,4 +154,21 @@ def retarget(seq: MarkerSequence, robot, correspondences: dict[str, str]) -> Ret
             res.append(np.linalg.norm(m[:, mi[b]] - target, axis=1))
             start = target
     err[ok] = np.sqrt(np.mean(np.square(res), axis=0))
-    return Retargeted(q, err, seq.rate_hz)
+    return Retargeted(q, err, seq.rate_hz, q_fit)
+
+
+def playable(robot, q: np.ndarray, rate_hz: float, max_stretch: float = MAX_STRETCH) -> tuple[np.ndarray, float]:
+    """Fitted frames (T, 42) -> frames the valves can follow, and the time stretch used: a
+    capture faster than VELOCITY_SHARE of the limits (its 99th-percentile frame, so a lone IK
+    branch flip does not slow the whole clip) is played uniformly slower, up to max_stretch,
+    keeping its shape; what is still too fast is rate-limited (limit_velocity)."""
+    vmax = VELOCITY_SHARE * robot.velocity_limit
+    stretch = 1.0
+    if len(q) > 2:
+        ratio = (np.abs(np.diff(q, axis=0)) * rate_hz / vmax).max(axis=1)
+        stretch = float(np.clip(np.percentile(ratio, 99), 1.0, max_stretch))
+    if stretch > 1.0:
+        n = int(round((len(q) - 1) * stretch)) + 1
+        t_old, t_new = np.arange(len(q)), np.linspace(0, len(q) - 1, n)
+        q = np.stack([np.interp(t_new, t_old, q[:, c]) for c in range(q.shape[1])], axis=1)
+    return limit_velocity(q, vmax, rate_hz), stretch
