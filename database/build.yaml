@@ -11,7 +11,7 @@ retarget_max_error_m: 0.08            # a span the robot follows worse than this
 captured:
   BOW:
     reference: "bvh:bandai/set1/dataset-1_bow_active_001.bvh"   # FORMAT:FILE[@start_s-end_s]
-    examples: 12
+    examples: 10                      # the search's next best spans after these are not bows
     label: bow                        # optional: report how many found spans carry this file-name label
   BYEBYE_BOTH:
     reference: "bvh:bandai/set2/dataset-2_wave-both-hands_normal_001.bvh"

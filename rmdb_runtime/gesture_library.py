@@ -12,6 +12,8 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
+import numpy as np
+
 from .errors import GestureError, RmdbError
 from .motion.database import load_entry
 from .motion.db_gesture import DatabaseGesture, SynthesisOptions
@@ -23,8 +25,9 @@ log = logging.getLogger("rmdb.gestures")
 
 class GestureLibrary:
     def __init__(self, robot, directory: str | Path, rate_hz: float, database: str | Path | None = None,
-                 options: SynthesisOptions = SynthesisOptions()):
+                 options: SynthesisOptions = SynthesisOptions(), checker=None):
         self.robot = robot
+        self.checker = checker   # with one, no self-colliding database synthesis is handed out
         self.directory = Path(directory)
         self.database = Path(database) if database is not None else None
         self.options = options
@@ -72,7 +75,31 @@ class GestureLibrary:
                 "parameters": {k: p.as_dict() for k, p in g.parameters.items()}}
 
     def synthesize(self, name: str, params: dict | None = None) -> Trajectory:
-        return self._get(name).render(self.robot, self.rate_hz, params)
+        """A trajectory for the gesture and parameters. With a collision checker, a database
+        synthesis that would self-collide (a blend corrected toward a target in the lap) is
+        replaced by the gesture's keyframes, and when those collide too it is refused."""
+        g = self._get(name)
+        traj = g.render(self.robot, self.rate_hz, params)
+        if self.checker is None or not isinstance(g, DatabaseGesture):
+            return traj
+        hit = self._collision(traj)
+        if hit is None:
+            return traj
+        fallback = self.keyframes[g.name].render(self.robot, self.rate_hz, params)
+        if self._collision(fallback) is None:
+            log.warning("%s %s: database synthesis self-collides at frame %d (%s); playing the keyframes",
+                        g.name, params or {}, *hit)
+            return fallback
+        raise GestureError(f"{g.name} {params or {}}: self-collides at frame {hit[0]} ({hit[1]}); not played")
+
+    def _collision(self, traj: Trajectory) -> tuple[int, str] | None:
+        q = np.repeat(self.robot.neutral[None], traj.n_frames, axis=0)
+        q[:, traj.channels] = traj.positions
+        bad = np.flatnonzero(self.checker.collides_batch(q))
+        if not bad.size:
+            return None
+        contacts = self.checker.contacts(q[bad[0]])
+        return int(bad[0]), ", ".join(f"{c.link_a}/{c.link_b}" for c in contacts) or "contact"
 
     def render_keyframes(self, name: str, params: dict | None = None) -> Trajectory:
         """The authored keyframe rendering, database or not (what the database is built from)."""
@@ -90,6 +117,10 @@ class GestureLibrary:
 
 
 def library_from_config(cfg, robot, rate_hz: float | None = None) -> GestureLibrary:
-    """The library a configuration asks for: its gesture files, motion database and options."""
+    """The library a configuration asks for: its gesture files, motion database and options,
+    checking every database synthesis for self-collision."""
+    from .robot.collision import SelfCollisionChecker
+
     return GestureLibrary(robot, cfg.gestures_directory, cfg.executor.rate_hz if rate_hz is None else rate_hz,
-                          cfg.gestures_database, SynthesisOptions(correction=frozenset(cfg.gesture_correction)))
+                          cfg.gestures_database, SynthesisOptions(correction=frozenset(cfg.gesture_correction)),
+                          SelfCollisionChecker(robot))

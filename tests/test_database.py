@@ -60,7 +60,13 @@ def test_captured_gestures_are_found_by_the_classifier_and_retargeted(robot, sha
     # a labelled clip the robot cannot follow: the overhead "active" wave, beyond the arm limits
     overhead = shared_data / "bandai" / "set2" / "dataset-2_wave-both-hands_active_001.bvh"
     spec.captured["BYEBYE_BOTH"].labelled = [Clip("bvh", overhead, 0.0, 5.0)]
-    entries, prov, skipped, rejected = build_captured(robot, spec, progress=lambda m: None)
+    from rmdb_runtime.motion.db_build import colliding_examples
+    from rmdb_runtime.robot.collision import SelfCollisionChecker
+
+    checker = SelfCollisionChecker(robot)
+    entries, prov, skipped, rejected = build_captured(robot, spec, progress=lambda m: None, checker=checker)
+    for e in entries:            # what the build keeps never self-collides
+        assert not colliding_examples(robot, checker, robot.indices(e.channels), e.frames).any()
     bow = next(e for e in entries if e.name == "BOW")
     assert bow.n_examples >= 10
     hits, total = map(int, prov["BOW"]["found_spans_with_the_label"].split("/"))
@@ -68,7 +74,7 @@ def test_captured_gestures_are_found_by_the_classifier_and_retargeted(robot, sha
     pitch = bow.frames[:, :, list(bow.channels).index("torso_pitch")]
     assert np.median(pitch.max(axis=1) - pitch[:, 0]) > 0.2     # the examples bow
     # ... is rejected with its error and listed; the wave still has its examples from the search
-    assert all(r["error_m"] > spec.retarget_max_error_m for r in rejected)
+    assert all(r["error_m"] > spec.retarget_max_error_m or r.get("self_collides") for r in rejected)
     assert any(r["span"].startswith(overhead.name) for r in rejected)
     wave = next(e for e in entries if e.name == "BYEBYE_BOTH")
     assert wave.n_examples >= 10 and not any("(labelled)" in s for s in wave.sources)

@@ -73,7 +73,8 @@ def test_synthesis_at_an_examples_own_hand_position_reproduces_that_example(robo
     g = lib.gestures["POINT"]
     k = 4
     x, y, z = g.entry.params[k, :3]
-    frames = g.blend(robot, g.resolve_params({"x": float(x), "y": float(y), "z": float(z)}))
+    # side=1: the stored left hand, even where the example reaches across to x < 0
+    frames = g.blend(robot, g.resolve_params({"x": float(x), "y": float(y), "z": float(z), "side": 1.0}))
     assert np.abs(frames - g.entry.frames[k]).max() < 1e-6
 
 
@@ -137,3 +138,23 @@ def test_a_parameterless_captured_gesture_plays_its_most_typical_example_unflatt
     assert np.allclose(tr.positions, e.frames[typical])
     # the mean of the aligned waves would have lost part of their swing; the played one keeps it
     assert np.ptp(tr.positions, axis=0).sum() > np.ptp(e.frames.mean(axis=0), axis=0).sum()
+
+
+def test_a_self_colliding_database_synthesis_is_replaced_by_the_keyframes_or_refused(robot, tmp_path, caplog):
+    import yaml
+
+    from rmdb_runtime.errors import GestureError
+    from rmdb_runtime.motion.trajectory import Trajectory
+    from rmdb_runtime.robot.collision import SelfCollisionChecker
+
+    lib = GestureLibrary(robot, GESTURES, 30.0, DB, checker=SelfCollisionChecker(robot))
+    doc = yaml.safe_load((REPO / "database" / "robot.yaml").read_text())
+    crossed = robot.pose(doc["collision_poses"]["forearms_crossed"])
+    g = lib.gestures["SHAKE_BOTH"]
+    colliding = Trajectory("SHAKE_BOTH", np.arange(len(crossed)), np.repeat(crossed[None], 5, axis=0), 30.0)
+    g.render = lambda robot, rate_hz, params=None: colliding
+    traj = lib.synthesize("SHAKE_BOTH")
+    assert traj.n_frames > 5 and "playing the keyframes" in caplog.text
+    lib.keyframes["SHAKE_BOTH"].render = lambda robot, rate_hz, params=None: colliding
+    with pytest.raises(GestureError, match="self-collides at frame 0"):
+        lib.synthesize("SHAKE_BOTH")

@@ -73,3 +73,19 @@ def test_cli_retargets_a_real_bow_and_renders_gestures(shared_data, tmp_path):
     r = rmdb("render", "POINT", "-p", "x=0.6", "-p", "y=1.0", "-p", "z=1.2", "-o", str(tmp_path / "p.gif"), timeout=300)
     assert r.returncode == 0, r.stderr
     assert (tmp_path / "p.gif").read_bytes()[:6] == b"GIF89a"
+
+
+def test_a_standing_bow_retargeted_onto_the_seated_robot_lifts_its_hands_off_the_lap(robot, checker, shared_data):
+    from rmdb_runtime.motion.clearance import lift_clear
+    from rmdb_runtime.motion.mocap.load import load_capture
+    from rmdb_runtime.motion.mocap.skeleton_map import load_skeleton_map
+
+    seq = load_capture(shared_data / "bandai" / "set1" / "dataset-1_bow_normal_001.bvh", "bvh")
+    out = retarget(seq, robot, load_skeleton_map("bandai-bvh").retarget)
+    before = checker.collides_batch(out.q)
+    assert before.mean() > 0.5          # the subject's hanging hands go through the thighs
+    lifted, ok = lift_clear(robot, checker, out.q)
+    assert ok and not checker.collides_batch(lifted).any()
+    torso = robot.index("torso_pitch")
+    assert np.array_equal(lifted[:, torso], out.q[:, torso])     # the bow itself is untouched
+    assert np.all(lifted >= robot.lower - 1e-12) and np.all(lifted <= robot.upper + 1e-12)

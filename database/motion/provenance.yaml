@@ -4,8 +4,8 @@ gestures:
   BOW:
     data: 'Captured gestures are derived from the Bandai-Namco-Research-Motiondataset
       (Kobayashi et al. 2023), CC BY-NC 4.0: non-commercial use only, with attribution.'
-    examples: 12
-    found_spans_with_the_label: 9/12
+    examples: 10
+    found_spans_with_the_label: 7/10
     labelled_clips_used: 0
     reference: dataset-1_bow_active_001.bvh
     source: captures
@@ -53,8 +53,13 @@ gestures:
     - amplitude
     - speed
   POINT:
-    examples: 18
+    examples: 16
     file: database/gestures/POINT.yaml
+    rejected_examples:
+    - 'POINT.yaml x=-1.133, y=0.000, z=1.333, phi=-0.343, theta=-0.500, side=1.000:
+      self-collides'
+    - 'POINT.yaml x=-0.095, y=0.000, z=1.769, phi=0.492, theta=-0.500, side=1.000:
+      self-collides'
     source: authored keyframes
     varied:
     - x
@@ -70,8 +75,11 @@ gestures:
     varied:
     - speed
   PUNCH:
-    examples: 18
+    examples: 16
     file: database/gestures/PUNCH.yaml
+    rejected_examples:
+    - 'PUNCH.yaml x=-1.133, y=0.000, z=1.333, side=1.000: self-collides'
+    - 'PUNCH.yaml x=-0.095, y=0.000, z=1.769, side=1.000: self-collides'
     source: authored keyframes
     varied:
     - x
@@ -137,6 +145,14 @@ gestures:
     - amplitude
     - speed
 rejected_spans:
+- error_m: 0.0
+  gesture: BOW
+  self_collides: true
+  span: dataset-1_bow_happy_001.bvh@0.60-4.37s
+- error_m: 0.0
+  gesture: BOW
+  self_collides: true
+  span: dataset-1_bow_tired_001.bvh@1.20-5.17s
 - error_m: 0.0955
   gesture: BOW
   span: dataset-1_bow_childish_001.bvh@0.07-3.00s

@@ -72,13 +72,14 @@ def _slice(seq, clip):
     return seq.with_positions(seq.positions_m[a:b]), a, b
 
 
-def build_captured(robot, spec, progress=print) -> tuple[list[GestureEntry], dict, list, list]:
+def build_captured(robot, spec, progress=print, checker=None) -> tuple[list[GestureEntry], dict, list, list]:
     """Examples of spec.captured from spec.captures: (entries, provenance, skipped captures,
-    rejected spans)."""
+    rejected spans: fitted too poorly, or self-colliding with a `checker`)."""
     from .classify.retrieval import MotionIndex, RetrievalConfig
     from .mocap.load import LoadOptions, load_capture, load_directory
     from .mocap.skeleton_map import load_skeleton_map
-    from .retarget import CHAINS, playable, retarget
+    from .clearance import lift_clear
+    from .retarget import CHAINS, VELOCITY_SHARE, limit_velocity, playable, retarget
 
     seqs, skipped = [], []
     for fmt, directory, skeleton in spec.captures:
@@ -102,6 +103,9 @@ def build_captured(robot, spec, progress=print) -> tuple[list[GestureEntry], dic
             maps[seq.skeleton] = load_skeleton_map(seq.skeleton).retarget
         out = retarget(seq, robot, maps[seq.skeleton])
         q, _stretch = playable(robot, out.q_fit, out.rate_hz)
+        if checker is not None:      # a standing subject's arms through the seated robot's lap
+            q, _clear = lift_clear(robot, checker, q)
+            q = limit_velocity(q, VELOCITY_SHARE * robot.velocity_limit, out.rate_hz)
         return out.mean_error_m, q[:, ch]
 
     entries, prov, rejected = [], {}, []
@@ -131,7 +135,11 @@ def build_captured(robot, spec, progress=print) -> tuple[list[GestureEntry], dic
             if err > spec.retarget_max_error_m:
                 rejected.append({"gesture": name, "span": span, "error_m": round(err, 4)})
                 continue
-            examples.append(warp_to(ref_q, q))
+            example = warp_to(ref_q, q)
+            if colliding_examples(robot, checker, ch, example[None])[0]:
+                rejected.append({"gesture": name, "span": span, "error_m": round(err, 4), "self_collides": True})
+                continue
+            examples.append(example)
             sources.append(span)
             labelled_hits += bool(g.label) and _label(seq.source) == g.label
         if not examples:
@@ -229,7 +237,18 @@ def _measure(robot, name: str, q: np.ndarray) -> np.ndarray | None:
     return None
 
 
-def build_authored(robot, library, skip=(), progress=print) -> tuple[list[GestureEntry], dict]:
+def colliding_examples(robot, checker, channels: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """(E,) bool: examples with a self-colliding frame (other channels at neutral)."""
+    if checker is None:
+        return np.zeros(len(frames), bool)
+    q = np.repeat(robot.neutral[None], frames.shape[0] * frames.shape[1], axis=0)
+    q[:, channels] = frames.reshape(-1, frames.shape[2])
+    return checker.collides_batch(q).reshape(frames.shape[:2]).any(axis=1)
+
+
+def build_authored(robot, library, skip=(), progress=print, checker=None) -> tuple[list[GestureEntry], dict]:
+    """Authored gestures with variations; with a `checker`, examples that self-collide
+    anywhere are left out and listed (`rejected_examples` in their provenance)."""
     entries, prov = [], {}
     for name in library.names():
         if name in skip:
@@ -255,12 +274,21 @@ def build_authored(robot, library, skip=(), progress=print) -> tuple[list[Gestur
             params = np.array([[c.get(k, np.nan) for k in knob_names] for c in combos]).reshape(len(combos), -1)
             pnames = tuple(f"variation_{k}" for k in knob_names)
         sources = tuple(f"{g.path.name} " + ", ".join(f"{k}={v:.3f}" for k, v in c.items()) for c in combos)
+        bad = colliding_examples(robot, checker, ref.channels, frames)
+        rejected = [sources[k] for k in np.flatnonzero(bad)]
+        if bad.all():
+            raise RmdbError(f"{g.path}: every example self-collides")
+        frames, params = frames[~bad], params[~bad]
+        sources = tuple(src for src, b in zip(sources, bad) if not b)
         entries.append(GestureEntry(name, tuple(robot.channels[c].name for c in ref.channels), frames, key,
                                     params, pnames, sources, ref.rate_hz, "authored",
                                     g.cycle_frames(robot, ref.rate_hz)))
         prov[name] = {"source": "authored keyframes", "file": f"database/gestures/{g.path.name}",
                       "examples": len(frames), "varied": list(combos[0].keys()) if combos else []}
-        progress(f"{name}: {len(frames)} authored examples")
+        if rejected:
+            prov[name]["rejected_examples"] = [f"{r}: self-collides" for r in rejected]
+        progress(f"{name}: {len(frames)} authored examples"
+                 + (f" ({len(rejected)} self-colliding left out)" if rejected else ""))
     return entries, prov
 
 
@@ -268,8 +296,11 @@ def build(out_dir: str | Path, spec, robot, library, progress=print) -> dict:
     """The whole database from a BuildSpec (`build_spec.py`); files written atomically."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    entries, prov, skipped, rejected = build_captured(robot, spec, progress)
-    e, p = build_authored(robot, library, skip={x.name for x in entries}, progress=progress)
+    from ..robot.collision import SelfCollisionChecker
+
+    checker = SelfCollisionChecker(robot)
+    entries, prov, skipped, rejected = build_captured(robot, spec, progress, checker)
+    e, p = build_authored(robot, library, skip={x.name for x in entries}, progress=progress, checker=checker)
     entries += e
     prov.update(p)
     for entry in entries:
@@ -280,6 +311,7 @@ def build(out_dir: str | Path, spec, robot, library, progress=print) -> dict:
 
     atomic_write_text(out / "ATTRIBUTION.md", ATTRIBUTION)
     for r in rejected:
-        progress(f"rejected {r['gesture']} span {r['span']}: retargeting error {r['error_m']} m")
+        why = "self-collides" if r.get("self_collides") else f"retargeting error {r['error_m']} m"
+        progress(f"rejected {r['gesture']} span {r['span']}: {why}")
     return {"out": str(out), "gestures": {e.name: e.n_examples for e in entries},
             "skipped": len(skipped), "rejected_spans": len(rejected)}
