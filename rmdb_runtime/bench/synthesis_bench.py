@@ -1,7 +1,8 @@
 """`rmdb bench synthesis`: time to synthesise one gesture from the motion database (eq. 3.10
 over all its aligned examples), per gesture, at random parameters inside the examples' range;
 and the whole library call the executor waits for (blend, mirroring, key-pose correction,
-repeats and resampling) at random parameters inside each gesture's declared range."""
+repeats, resampling and the self-collision check) at random parameters inside each gesture's
+declared range."""
 
 from __future__ import annotations
 
@@ -30,28 +31,57 @@ def _synthesis_ms(frames: np.ndarray, e, params, names, targets) -> np.ndarray:
     return np.array(out) * 1e3
 
 
-def _library_ms(directory, repeats: int, rng) -> dict[str, np.ndarray]:
+def _library_ms(directory, repeats: int, rng) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+    """Per gesture: milliseconds per library call at random declared parameters, and how
+    many of those calls fell back to the keyframes or were refused as self-colliding."""
+    import logging
+
     from ..config import load_config
+    from ..errors import GestureError
     from ..gesture_library import GestureLibrary, SynthesisOptions
     from ..robot import load_description
+    from ..robot.collision import SelfCollisionChecker
 
     cfg = load_config(None)
     robot = load_description(cfg.robot_description)
+    checker = SelfCollisionChecker(robot)
+    checker.warm_up()
     lib = GestureLibrary(robot, cfg.gestures_directory, cfg.executor.rate_hz, directory,
-                         SynthesisOptions(correction=frozenset(cfg.gesture_correction)))
-    out = {}
-    for name in lib.names():
-        spec = lib.info(name)["parameters"]
-        lib.synthesize(name)                                  # first call: caches
-        ms = []
-        for _ in range(repeats):
-            params = {k: (int(rng.integers(p["min"], p["max"] + 1)) if p["integer"]
-                          else float(rng.uniform(p["min"], p["max"]))) for k, p in spec.items()}
-            t0 = time.perf_counter()
-            lib.synthesize(name, params)
-            ms.append(time.perf_counter() - t0)
-        out[name] = np.array(ms) * 1e3
-    return out
+                         SynthesisOptions(correction=frozenset(cfg.gesture_correction)), checker)
+
+    class _Count(logging.Handler):
+        n = 0
+
+        def emit(self, record):
+            _Count.n += "playing the keyframes" in record.getMessage()
+
+    log = logging.getLogger("rmdb.gestures")
+    counter, level = _Count(), log.level
+    log.addHandler(counter)
+    log.setLevel(logging.WARNING)
+    log.propagate, propagate = False, log.propagate
+    out, outcomes = {}, {}
+    try:
+        for name in lib.names():
+            spec = lib.info(name)["parameters"]
+            lib.synthesize(name)                              # first call: caches
+            ms, refused, before = [], 0, _Count.n
+            for _ in range(repeats):
+                params = {k: (int(rng.integers(p["min"], p["max"] + 1)) if p["integer"]
+                              else float(rng.uniform(p["min"], p["max"]))) for k, p in spec.items()}
+                t0 = time.perf_counter()
+                try:
+                    lib.synthesize(name, params)
+                except GestureError:
+                    refused += 1
+                ms.append(time.perf_counter() - t0)
+            out[name] = np.array(ms) * 1e3
+            outcomes[name] = {"calls": repeats, "keyframe_fallbacks": _Count.n - before, "refused": refused}
+    finally:
+        log.removeHandler(counter)
+        log.setLevel(level)
+        log.propagate = propagate
+    return out, outcomes
 
 
 def run(directory=None, repeats: int = 200, seed: int = 0) -> dict:
@@ -71,8 +101,10 @@ def run(directory=None, repeats: int = 200, seed: int = 0) -> dict:
         rows[name] = {"examples": e.n_examples, "frames": int(e.frames.shape[1]), "channels": len(e.channels),
                       "ms_p50": float(np.percentile(ms, 50)), "ms_p99": float(np.percentile(ms, 99)),
                       "ms_p99_26dof": float(np.percentile(ms26, 99))}
-    for name, ms in _library_ms(directory, max(1, repeats // 4), rng).items():
-        rows[name].update(library_ms_p50=float(np.percentile(ms, 50)), library_ms_p99=float(np.percentile(ms, 99)))
+    lib_ms, outcomes = _library_ms(directory, max(1, repeats // 4), rng)
+    for name, ms in lib_ms.items():
+        rows[name].update(library_ms_p50=float(np.percentile(ms, 50)), library_ms_p99=float(np.percentile(ms, 99)),
+                          **outcomes[name])
     worst = max(max(r["ms_p99"], r["ms_p99_26dof"]) for r in rows.values())
     return {"gestures": rows, "worst_p99_ms": worst, "goal_under_2ms": worst < 2.0,
             "library_worst_p99_ms": max(r["library_ms_p99"] for r in rows.values())}
