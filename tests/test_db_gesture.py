@@ -158,3 +158,15 @@ def test_a_self_colliding_database_synthesis_is_replaced_by_the_keyframes_or_ref
     lib.keyframes["SHAKE_BOTH"].render = lambda robot, rate_hz, params=None: colliding
     with pytest.raises(GestureError, match="self-collides at frame 0"):
         lib.synthesize("SHAKE_BOTH")
+
+
+def test_pointing_with_a_face_direction_turns_the_head_there_on_either_side(robot, lib):
+    from rmdb_runtime.bench.precision_bench import gaze_direction
+
+    for p in ({"x": 0.3, "y": 0.4, "z": 0.5, "phi": -0.2, "theta": -0.3},
+              {"x": -0.3, "y": 0.4, "z": 0.5, "phi": -0.5, "theta": 0.2}):
+        tr = lib.synthesize("POINT", p)
+        q = robot.neutral[None].copy()
+        q[0, tr.channels] = tr.positions[tr.key_frames[0]]
+        face = gaze_direction(robot, q)[0]
+        assert np.abs(face - [p["phi"], p["theta"]]).max() < 0.15, (p, face)

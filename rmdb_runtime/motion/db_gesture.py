@@ -5,7 +5,8 @@ For a request the gesture's examples are blended with Welsch weights over the pa
 database measured (`synthesis.ExampleSet`):
   POINT, PUNCH   the hand's position at the key pose: the target itself when the examples
                  reach that far, else the point on the shoulder->target ray as far out as they
-                 go (pointing at someone across the room)
+                 go (pointing at someone across the room); POINT's head follows the hand, or
+                 a requested face direction (phi, theta), blended over where each example looked
   GAZE           (phi, theta);  SHAKE_BOTH  the hands' distance l
   authored       their variation knobs (amplitude, the target angles of FLEX_MUSCLE)
   no parameter   (BOW and the two-hand wave from captures) the medoid example, the one
@@ -66,6 +67,16 @@ class DatabaseGesture:
         hi = params.max(axis=0) if params.size else np.zeros(0)
         self._set = ExampleSet(self.name, self._ch, entry.frames, entry.key_frame, params, tuple(self._keys),
                                lo, np.maximum(hi, lo + 1e-6), options.c_steps2)
+        # POINT also measured where its face looks (face_phi, face_theta): an explicit phi/theta
+        # request blends the head's channels over those instead of following the hand
+        self._face = None
+        if {"face_phi", "face_theta"} <= set(names) and {"phi", "theta"} <= set(spec.parameters):
+            cols = [k for k, c in enumerate(entry.channels) if c.startswith(("neck_", "eye_"))]
+            fp = entry.params[:, [names.index("face_phi"), names.index("face_theta")]]
+            if cols:
+                self._face = (cols, ExampleSet(self.name, self._ch[cols], entry.frames[:, :, cols], entry.key_frame,
+                                               fp, ("phi", "theta"), fp.min(axis=0),
+                                               np.maximum(fp.max(axis=0), fp.min(axis=0) + 1e-6), options.c_steps2))
         flat = entry.frames.reshape(entry.n_examples, -1)
         d2 = ((flat[:, None, :] - flat[None, :, :]) ** 2).sum(axis=2)
         self._medoid = int(np.argmin(d2.sum(axis=1)))
@@ -109,11 +120,16 @@ class DatabaseGesture:
             t[j] = self.hand_target(xyz)
         return t
 
-    def blend(self, robot, given: dict) -> np.ndarray:
+    def blend(self, robot, given: dict, face: bool = False) -> np.ndarray:
         """Eq. 3.10 for resolved parameters, then amplitude and the key-pose correction:
-        (T, D) frames over the stored (left-handed) channels, in the examples' time base."""
+        (T, D) frames over the stored (left-handed) channels, in the examples' time base.
+        `face`: the head follows the requested (phi, theta) rather than the hand."""
         e = self.entry
         frames = np.tensordot(self.weights(given), e.frames, axes=1)     # (T, D)
+        if face and self._face is not None:
+            cols, fset = self._face
+            phi = given["phi"] * (-1.0 if self.one_hand and self._side(given) < 0 else 1.0)   # stored left
+            frames[:, cols] = fset.synthesize(np.array([phi, given["theta"]]))
         if not self._dims and "amplitude" in given:
             a = given["amplitude"] / self.parameters["amplitude"].default
             frames = frames[0] + a * (frames - frames[0])
@@ -125,7 +141,7 @@ class DatabaseGesture:
     def render(self, robot, rate_hz: float, params: dict | None = None) -> Trajectory:
         given = self.resolve_params(params)
         e = self.entry
-        frames = self.blend(robot, given)
+        frames = self.blend(robot, given, face=bool(params) and ("phi" in params or "theta" in params))
         key = e.key_frame
         ch = self._ch
         if self.one_hand:
