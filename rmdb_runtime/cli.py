@@ -385,7 +385,7 @@ def cmd_db(args) -> int:
     if args.db_cmd == "evaluate":
         result = c.cmd_evaluate(args.data, args.persons, args.method, args.queries_per_gesture,
                                 args.seed, refine=not args.no_refine, k_m=args.k_m, k_a=args.k_a,
-                                levels=args.levels)
+                                levels=args.levels, expand=args.expand)
         for m, v in result["methods"].items():
             print(f"{m:11s} mAP {v['mean_average_precision']:.3f}  recall@0FP {v['mean_recall_at_0fp']:.3f} "
                   f"(min {v['min_recall_at_0fp']:.3f})  build {v['build_s']:.1f} s "
@@ -621,6 +621,7 @@ def build_parser() -> argparse.ArgumentParser:
     de.add_argument("--k-m", type=int, help="clusters per movement factor (default 4, thesis 4.1.1)")
     de.add_argument("--k-a", type=int, help="clusters per appearance factor (default 6)")
     de.add_argument("--levels", type=int, help="temporal pyramid levels L (default 2)")
+    de.add_argument("--expand", type=int, help="bomf: re-rank with the K best spans as extra queries (default 0)")
     de.add_argument("--json", nargs="?", const="-", metavar="OUT")
     dq = dbsub.add_parser("query", help="ranked similar spans for one query span")
     dq.add_argument("--data", required=True, help="FORMAT:DIR or FORMAT:FILE (bvh, c3d, kinect, msrc12)")

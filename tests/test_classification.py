@@ -136,6 +136,26 @@ def test_bag_of_motion_features_retrieves_planted_gestures_first():
         assert a <= e < b
 
 
+def test_query_expansion_reorders_the_refined_spans_and_keeps_planted_gestures_first():
+    from dataclasses import replace
+
+    rng = np.random.default_rng(4)
+    waves = [_wave_recording(rng, 900, [150, 450, 750], 2.0) for _ in range(3)]
+    others = [_wave_recording(rng, 900, [], 2.0) for _ in range(2)]
+    plain = MotionIndex("bomf", RetrievalConfig()).build(waves + others)
+    q = plain.query_features(waves[0], 120, 180)
+    allowed = np.array([False, True, True, True, True])
+    base = plain.query(q, allowed)
+    plain.cfg = replace(plain.cfg, expand=2)
+    expanded = plain.query(q, allowed)
+    key = lambda s: (s.recording, s.start, s.stop)          # noqa: E731
+    head = plain.cfg.refine_top
+    assert sorted(map(key, expanded[:head])) == sorted(map(key, base[:head]))   # same spans, new order
+    top6 = expanded[:6]
+    assert all(s.recording in (1, 2) for s in top6)        # the six planted waves come first
+    assert all(a <= e < b for (_, a, b), e in zip(sorted(map(key, top6)), [150, 450, 750] * 2))
+
+
 def test_scoring_claims_each_action_point_once():
     class R:
         def __init__(self, gesture, tags):

@@ -70,7 +70,7 @@ def _progress(label: str) -> Progress:
 
 def cmd_evaluate(data: str, persons: str | None, method: str | None, per_gesture: int, seed: int,
                  refine: bool = True, k_m: int | None = None, k_a: int | None = None,
-                 levels: int | None = None) -> dict:
+                 levels: int | None = None, expand: int | None = None) -> dict:
     fmt, directory = parse_source(data)
     if fmt != "msrc12":
         raise RmdbError(f"--data: evaluation needs tagged recordings, msrc12:DIR (got {fmt}:)")
@@ -80,9 +80,9 @@ def cmd_evaluate(data: str, persons: str | None, method: str | None, per_gesture
     if len({r.person for r in recs}) < 2:
         raise RmdbError(f"{directory}: leave-one-person-out needs recordings of two or more persons")
     cfg = replace(RetrievalConfig(), seed=seed, refine=refine)
-    for key, value in (("k_m", k_m), ("k_a", k_a), ("levels", levels)):
+    for key, value in (("k_m", k_m), ("k_a", k_a), ("levels", levels), ("expand", expand)):
         if value is not None:
-            if value < (0 if key == "levels" else 1):
+            if value < (0 if key in ("levels", "expand") else 1):
                 raise RmdbError(f"--{key.replace('_', '-')}: {value} is out of range")
             cfg = replace(cfg, **{key: value})
     result = evaluate(recs, parse_methods(method), per_gesture, seed, cfg, progress_factory=_progress)
@@ -90,7 +90,8 @@ def cmd_evaluate(data: str, persons: str | None, method: str | None, per_gesture
     result["skipped"] = [{"file": f, "reason": r} for f, r in skipped]
     result["data"] = str(directory)
     result["config"] = {"k_m": cfg.k_m, "k_a": cfg.k_a, "k_p": cfg.k_p, "levels": cfg.levels,
-                        "window_s": list(cfg.window_s), "shift_s": cfg.shift_s, "refine": cfg.refine}
+                        "window_s": list(cfg.window_s), "shift_s": cfg.shift_s, "refine": cfg.refine,
+                        "expand": cfg.expand}
     return result
 
 

@@ -48,6 +48,9 @@ class RetrievalConfig:
     soft: float = 5.0                  # bomf's kernel-codebook width, in units of the median
                                        # distance to the nearest centre (0: hard, the thesis)
     soft_p: float = 0.0                # the same for method (d) (0: hard, as Raptis et al.)
+    expand: int = 0                    # bomf: re-rank with the K best refined spans as extra
+                                       # queries (pseudo-relevance feedback; 0: off, the thesis)
+    expand_margin_s: float = 0.5       # how far those extra DP matches may move a boundary
     seed: int = 0
 
 
@@ -225,11 +228,35 @@ class MotionIndex:
             meta = np.array([(x.recording, x.start, x.stop) for x in refined], dtype=np.int64)
             keep = _suppress(np.arange(len(refined)), meta, len(self.recs_), self.cfg.max_overlap)
             refined = [refined[i] for i in keep]
+            if self.cfg.expand:
+                refined = self._expand(refined)
             floor = min((x.score for x in refined if np.isfinite(x.score)), default=0.0)
             tail = [Span(s.recording, s.start, s.stop, floor - 1.0 - k) for k, s in
                     enumerate(spans[self.cfg.refine_top:])]
             return refined + tail
         return refined + spans[self.cfg.refine_top:]
+
+    def _expand(self, refined: list[Span]) -> list[Span]:
+        """Pseudo-relevance feedback (beyond the thesis): the `expand` best refined spans, other
+        people's performances of what the query most likely is, each DP-match the refined
+        spans too; the mean of all the costs orders them. A query by one person then ranks a
+        second person's style of the gesture higher."""
+        rows = np.array([(s.recording, s.start, s.stop) for s in refined], dtype=np.int64)
+        margin = int(round(self.cfg.expand_margin_s * self.recs_[0].seq.rate_hz))
+        costs = [np.array([-s.score for s in refined])]
+        for s in refined[:self.cfg.expand]:
+            off = self.rec_offset_[s.recording]
+            q = np.ascontiguousarray(self.dp_all_[off + s.start:off + s.stop])
+            min_len = max(2, int(self.cfg.min_match_share * len(q)))
+            res = refine_spans(q, self.dp_all_, self.valid_all_, self.rec_offset_, self.rec_len_,
+                               rows, margin, min_len, self.cfg.refine_min_inside)
+            costs.append(res[:, 2])
+        c = np.vstack(costs)
+        with np.errstate(invalid="ignore"):
+            fused = np.nanmean(np.where(np.isfinite(c), c, np.nan), axis=0)
+        fused = np.where(np.isfinite(fused), fused, np.inf)
+        order = np.argsort(fused, kind="stable")
+        return [Span(refined[i].recording, refined[i].start, refined[i].stop, -float(fused[i])) for i in order]
 
     def _query_dp(self, qfeat, allowed) -> list[Span]:
         q = self._dp_features(qfeat)
