@@ -392,7 +392,8 @@ def cmd_db(args) -> int:
                   f"({v['build_frames_per_s']:.0f} frames/s)  query p50 {v['query_ms']['p50']:.1f} ms",
                   file=sys.stderr)
     elif args.db_cmd == "query":
-        result = c.cmd_query(args.data, args.query, args.top, args.method, refine=not args.no_refine)
+        result = c.cmd_query(args.data, args.query, args.top, args.method, refine=not args.no_refine,
+                             expand=args.expand)
     else:
         result = c.cmd_codebook(args.data, args.out, args.method)
     for item in result.get("skipped", []):
@@ -629,6 +630,7 @@ def build_parser() -> argparse.ArgumentParser:
     dq.add_argument("--top", type=int, default=10)
     dq.add_argument("--method", default="bomf", choices=["bomf", "matchweb-p", "matchweb-f", "bof-p"])
     dq.add_argument("--no-refine", action="store_true")
+    dq.add_argument("--expand", type=int, default=0, help="bomf: re-rank with the K best spans as extra queries")
     dq.add_argument("--json", nargs="?", const="-", metavar="OUT")
     dbb = dbsub.add_parser("build", help="the motion database from captures and authored keyframes")
     dbb.add_argument("--out", required=True)

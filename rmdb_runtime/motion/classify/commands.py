@@ -107,7 +107,7 @@ def _load_data(data: str, opts: LoadOptions):
     return [seq], [None], [[]], []
 
 
-def cmd_query(data: str, query: str, top: int, method: str, refine: bool = True) -> dict:
+def cmd_query(data: str, query: str, top: int, method: str, refine: bool = True, expand: int = 0) -> dict:
     opts = LoadOptions()
     seqs, labels, tags, skipped = _load_data(data, opts)
     if not seqs:
@@ -119,7 +119,9 @@ def cmd_query(data: str, query: str, top: int, method: str, refine: bool = True)
         if {qseq.skeleton} != skeletons:
             raise RmdbError(f"method {method} compares marker positions and needs one skeleton; "
                             f"data has {sorted(skeletons)}, query {qseq.skeleton} (use bomf or matchweb-f)")
-    idx = MotionIndex(method, replace(RetrievalConfig(), refine=refine))
+    if expand < 0:
+        raise RmdbError(f"--expand: {expand} is out of range")
+    idx = MotionIndex(method, replace(RetrievalConfig(), refine=refine, expand=expand))
     t0 = time.perf_counter()
     idx.build(seqs, _progress(f"build {method}"))
     build_s = time.perf_counter() - t0
