@@ -346,8 +346,8 @@ def cmd_render(args) -> int:
     q = np.repeat(robot.neutral[None], traj.positions.shape[0], axis=0)
     q[:, traj.channels] = traj.positions
     t = np.arange(len(q)) / traj.rate_hz
-    name = robot_gif(Path(args.out), robot, t, q, fps=args.fps)
-    print(f"wrote {name}: {traj.name} {traj.params}, {t[-1]:.1f} s")
+    robot_gif(Path(args.out), robot, t, q, fps=args.fps)
+    print(f"wrote {args.out}: {traj.name} {traj.params}, {t[-1]:.1f} s")
     return 0
 
 
