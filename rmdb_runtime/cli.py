@@ -343,8 +343,7 @@ def cmd_render(args) -> int:
             raise RmdbError(f"--param expects key=value, got {item!r}")
         params[key] = _parse_value(value)
     traj = lib.synthesize(args.gesture, params)
-    q = np.repeat(robot.neutral[None], traj.positions.shape[0], axis=0)
-    q[:, traj.channels] = traj.positions
+    q = robot.full_frames(traj.channels, traj.positions)
     t = np.arange(len(q)) / traj.rate_hz
     robot_gif(Path(args.out), robot, t, q, fps=args.fps)
     print(f"wrote {args.out}: {traj.name} {traj.params}, {t[-1]:.1f} s")

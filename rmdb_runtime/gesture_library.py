@@ -28,6 +28,7 @@ class GestureLibrary:
                  options: SynthesisOptions = SynthesisOptions(), checker=None):
         self.robot = robot
         self.checker = checker   # with one, no self-colliding database synthesis is handed out
+        self.fallbacks = 0       # database syntheses replaced by keyframes for self-collision
         self.directory = Path(directory)
         self.database = Path(database) if database is not None else None
         self.options = options
@@ -87,14 +88,14 @@ class GestureLibrary:
             return traj
         fallback = self.keyframes[g.name].render(self.robot, self.rate_hz, params)
         if self._collision(fallback) is None:
+            self.fallbacks += 1
             log.warning("%s %s: database synthesis self-collides at frame %d (%s); playing the keyframes",
                         g.name, params or {}, *hit)
             return fallback
         raise GestureError(f"{g.name} {params or {}}: self-collides at frame {hit[0]} ({hit[1]}); not played")
 
     def _collision(self, traj: Trajectory) -> tuple[int, str] | None:
-        q = np.repeat(self.robot.neutral[None], traj.n_frames, axis=0)
-        q[:, traj.channels] = traj.positions
+        q = self.robot.full_frames(traj.channels, traj.positions)
         bad = np.flatnonzero(self.checker.collides_batch(q))
         if not bad.size:
             return None
@@ -116,11 +117,11 @@ class GestureLibrary:
             raise GestureError(f"unknown gesture {name!r}; known: {', '.join(self.names())}") from None
 
 
-def library_from_config(cfg, robot, rate_hz: float | None = None) -> GestureLibrary:
-    """The library a configuration asks for: its gesture files, motion database and options,
-    checking every database synthesis for self-collision."""
+def library_from_config(cfg, robot, rate_hz: float | None = None, database: str | Path | None = None) -> GestureLibrary:
+    """The library a configuration asks for: its gesture files, motion database (or
+    `database` instead) and options, checking every database synthesis for self-collision."""
     from .robot.collision import SelfCollisionChecker
 
     return GestureLibrary(robot, cfg.gestures_directory, cfg.executor.rate_hz if rate_hz is None else rate_hz,
-                          cfg.gestures_database, SynthesisOptions(correction=frozenset(cfg.gesture_correction)),
-                          SelfCollisionChecker(robot))
+                          database or cfg.gestures_database,
+                          SynthesisOptions(correction=frozenset(cfg.gesture_correction)), SelfCollisionChecker(robot))

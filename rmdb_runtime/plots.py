@@ -200,8 +200,7 @@ def plot_coverage(out_png, gesture: str = "POINT", n: int = 9, samples: int = 10
         area = pb.GAZE_AREA
         targets = np.column_stack([rng.uniform(*area["phi"], samples), rng.uniform(*area["theta"], samples)])
         poses = np.array([ex.synthesize(t)[0] for t in targets])
-        q = np.repeat(robot.neutral[None], samples, axis=0)
-        q[:, ex.channels] = poses
+        q = robot.full_frames(ex.channels, poses)
         got = pb.gaze_direction(robot, q)
         examples, labels, scale = ex.params, ("phi [rad]", "theta [rad]"), 1.0
         err = np.linalg.norm(got - targets, axis=1)

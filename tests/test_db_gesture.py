@@ -154,7 +154,7 @@ def test_a_self_colliding_database_synthesis_is_replaced_by_the_keyframes_or_ref
     colliding = Trajectory("SHAKE_BOTH", np.arange(len(crossed)), np.repeat(crossed[None], 5, axis=0), 30.0)
     g.render = lambda robot, rate_hz, params=None: colliding
     traj = lib.synthesize("SHAKE_BOTH")
-    assert traj.n_frames > 5 and "playing the keyframes" in caplog.text
+    assert traj.n_frames > 5 and "playing the keyframes" in caplog.text and lib.fallbacks == 1
     lib.keyframes["SHAKE_BOTH"].render = lambda robot, rate_hz, params=None: colliding
     with pytest.raises(GestureError, match="self-collides at frame 0"):
         lib.synthesize("SHAKE_BOTH")

@@ -48,8 +48,7 @@ def _gaze_examples(robot, lib, n: int) -> ExampleSet:
             ch = traj.channels
             poses.append(traj.positions[-1])          # GAZE is a pose: its key frame is its end
     poses = np.array(poses)
-    q = np.repeat(robot.neutral[None], len(poses), axis=0)
-    q[:, ch] = poses
+    q = robot.full_frames(ch, poses)
     params = gaze_direction(robot, q)
     lo = np.array([GAZE_AREA["phi"][0], GAZE_AREA["theta"][0]])
     hi = np.array([GAZE_AREA["phi"][1], GAZE_AREA["theta"][1]])
@@ -68,8 +67,7 @@ def run_gaze(ns=(6, 8, 14), samples: int = 1000, seed: int = 0, config_path=None
         t0 = time.perf_counter()
         poses = np.array([ex.synthesize(t)[0] for t in targets])
         synth_ms = 1e3 * (time.perf_counter() - t0) / samples
-        q = np.repeat(robot.neutral[None], samples, axis=0)
-        q[:, ex.channels] = poses
+        q = robot.full_frames(ex.channels, poses)
         got = gaze_direction(robot, q)
         err = np.linalg.norm(got - targets, axis=1)
         rows[str(n)] = {"grid": list(GAZE_GRIDS[n]), "mean_error_rad": float(err.mean()),

@@ -34,53 +34,30 @@ def _synthesis_ms(frames: np.ndarray, e, params, names, targets) -> np.ndarray:
 def _library_ms(directory, repeats: int, rng) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
     """Per gesture: milliseconds per library call at random declared parameters, and how
     many of those calls fell back to the keyframes or were refused as self-colliding."""
-    import logging
-
     from ..config import load_config
     from ..errors import GestureError
-    from ..gesture_library import GestureLibrary, SynthesisOptions
+    from ..gesture_library import library_from_config
     from ..robot import load_description
-    from ..robot.collision import SelfCollisionChecker
 
     cfg = load_config(None)
     robot = load_description(cfg.robot_description)
-    checker = SelfCollisionChecker(robot)
-    checker.warm_up()
-    lib = GestureLibrary(robot, cfg.gestures_directory, cfg.executor.rate_hz, directory,
-                         SynthesisOptions(correction=frozenset(cfg.gesture_correction)), checker)
-
-    class _Count(logging.Handler):
-        n = 0
-
-        def emit(self, record):
-            _Count.n += "playing the keyframes" in record.getMessage()
-
-    log = logging.getLogger("rmdb.gestures")
-    counter, level = _Count(), log.level
-    log.addHandler(counter)
-    log.setLevel(logging.WARNING)
-    log.propagate, propagate = False, log.propagate
+    lib = library_from_config(cfg, robot, database=directory)
     out, outcomes = {}, {}
-    try:
-        for name in lib.names():
-            spec = lib.info(name)["parameters"]
-            lib.synthesize(name)                              # first call: caches
-            ms, refused, before = [], 0, _Count.n
-            for _ in range(repeats):
-                params = {k: (int(rng.integers(p["min"], p["max"] + 1)) if p["integer"]
-                              else float(rng.uniform(p["min"], p["max"]))) for k, p in spec.items()}
-                t0 = time.perf_counter()
-                try:
-                    lib.synthesize(name, params)
-                except GestureError:
-                    refused += 1
-                ms.append(time.perf_counter() - t0)
-            out[name] = np.array(ms) * 1e3
-            outcomes[name] = {"calls": repeats, "keyframe_fallbacks": _Count.n - before, "refused": refused}
-    finally:
-        log.removeHandler(counter)
-        log.setLevel(level)
-        log.propagate = propagate
+    for name in lib.names():
+        spec = lib.info(name)["parameters"]
+        lib.synthesize(name)                                  # first call: caches, compiles
+        ms, refused, before = [], 0, lib.fallbacks
+        for _ in range(repeats):
+            params = {k: (int(rng.integers(p["min"], p["max"] + 1)) if p["integer"]
+                          else float(rng.uniform(p["min"], p["max"]))) for k, p in spec.items()}
+            t0 = time.perf_counter()
+            try:
+                lib.synthesize(name, params)
+            except GestureError:
+                refused += 1
+            ms.append(time.perf_counter() - t0)
+        out[name] = np.array(ms) * 1e3
+        outcomes[name] = {"calls": repeats, "keyframe_fallbacks": lib.fallbacks - before, "refused": refused}
     return out, outcomes
 
 

@@ -23,9 +23,7 @@ HOLD_SHARE = 0.05          # frames within this share of the stroke's extent fro
 
 def hand_positions(robot, frames_at_key: np.ndarray, channels: np.ndarray, side: str = "l") -> np.ndarray:
     """(N, D) key poses over `channels` (other channels at neutral) -> (N, 3) hand positions."""
-    q = np.repeat(robot.neutral[None], len(frames_at_key), axis=0)
-    q[:, channels] = frames_at_key
-    return marker(robot, q, f"hand_{side}")
+    return marker(robot, robot.full_frames(channels, frames_at_key), f"hand_{side}")
 
 
 def correct_key_pose(robot, frames: np.ndarray, channels: np.ndarray, key: int, targets: np.ndarray,
@@ -36,8 +34,7 @@ def correct_key_pose(robot, frames: np.ndarray, channels: np.ndarray, key: int, 
     joints = [f"{j}_{side}" for j in ARM_JOINTS if robot.index(f"{j}_{side}") in present]
     if not joints:
         return frames
-    q = np.repeat(robot.neutral[None], frames.shape[0], axis=0)
-    q[:, channels] = frames[:, key]
+    q = robot.full_frames(channels, frames[:, key])
     before = q.copy()
     q = _ik(robot, q, joints, [f"hand_{side}"], np.asarray(targets, dtype=float)[:, None, :],
             iters=iters, tol_m=tol_m)

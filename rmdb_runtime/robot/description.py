@@ -110,6 +110,13 @@ class RobotDescription:
             q[self.index(name)] = float(value)
         return q
 
+    def full_frames(self, channels, values: np.ndarray) -> np.ndarray:
+        """Full 42-channel frames (N, 42): neutral, with `values` (N, D) on `channels` (D,)."""
+        values = np.asarray(values, dtype=float)
+        q = np.repeat(self.neutral[None], len(values), axis=0)
+        q[:, channels] = values
+        return q
+
     def __post_init__(self):
         self._index = {c.name: c.index for c in self.channels}
 
