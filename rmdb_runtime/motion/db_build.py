@@ -114,34 +114,33 @@ def build_captured(robot, spec, progress=print, checker=None) -> tuple[list[Gest
         ref, a, b = _slice(ref_full, g.reference)
         _err, ref_q = on_robot(ref)
         examples, sources, labelled_hits = [], [], 0
-        for clip in g.labelled:                               # given clips, taken as they are
-            part, _a, _b = _slice(load_capture(clip.path, clip.fmt), clip)
+
+        def take(part, span: str) -> bool:
+            """Retarget one clip; keep it as an example unless it fits too poorly or collides."""
             err, q = on_robot(part)
-            if err > spec.retarget_max_error_m:
-                rejected.append({"gesture": name, "span": str(clip), "error_m": round(err, 4)})
-                continue
-            examples.append(warp_to(ref_q, q))
-            sources.append(f"{clip} (labelled)")
-        given = {(str(c.path), c.start_s) for c in g.labelled}
+            example = warp_to(ref_q, q) if err <= spec.retarget_max_error_m else None
+            collides = example is not None and colliding_examples(robot, checker, ch, example[None])[0]
+            if example is None or collides:
+                rejected.append({"gesture": name, "span": span, "error_m": round(err, 4),
+                                 **({"self_collides": True} if collides else {})})
+                return False
+            examples.append(example)
+            sources.append(span)
+            return True
+
+        for clip in g.labelled:                               # given clips, taken as they are
+            take(_slice(load_capture(clip.path, clip.fmt), clip)[0], f"{clip} (labelled)")
+        given = {Path(c.path) for c in g.labelled}
         spans = index.query(index.query_features(ref_full, a, b), top=2 * g.examples + len(g.labelled))
         for sp in spans:
             if len(examples) >= g.examples:
                 break
             seq = seqs[sp.recording]
-            span = f"{Path(seq.source).name}@{sp.start / seq.rate_hz:.2f}-{sp.stop / seq.rate_hz:.2f}s"
-            if any(Path(p) == Path(seq.source) for p, _s in given):
+            if Path(seq.source) in given:
                 continue                                      # that file's gesture is given already
-            err, q = on_robot(seq.with_positions(seq.positions_m[sp.start:sp.stop]))
-            if err > spec.retarget_max_error_m:
-                rejected.append({"gesture": name, "span": span, "error_m": round(err, 4)})
-                continue
-            example = warp_to(ref_q, q)
-            if colliding_examples(robot, checker, ch, example[None])[0]:
-                rejected.append({"gesture": name, "span": span, "error_m": round(err, 4), "self_collides": True})
-                continue
-            examples.append(example)
-            sources.append(span)
-            labelled_hits += bool(g.label) and _label(seq.source) == g.label
+            span = f"{Path(seq.source).name}@{sp.start / seq.rate_hz:.2f}-{sp.stop / seq.rate_hz:.2f}s"
+            if take(seq.with_positions(seq.positions_m[sp.start:sp.stop]), span):
+                labelled_hits += bool(g.label) and _label(seq.source) == g.label
         if not examples:
             raise RmdbError(f"{spec.path}: captured.{name}: no span survived retargeting")
         frames = np.array(examples)
@@ -241,8 +240,7 @@ def colliding_examples(robot, checker, channels: np.ndarray, frames: np.ndarray)
     """(E,) bool: examples with a self-colliding frame (other channels at neutral)."""
     if checker is None:
         return np.zeros(len(frames), bool)
-    q = np.repeat(robot.neutral[None], frames.shape[0] * frames.shape[1], axis=0)
-    q[:, channels] = frames.reshape(-1, frames.shape[2])
+    q = robot.full_frames(channels, frames.reshape(-1, frames.shape[2]))
     return checker.collides_batch(q).reshape(frames.shape[:2]).any(axis=1)
 
 
@@ -263,8 +261,7 @@ def build_authored(robot, library, skip=(), progress=print, checker=None) -> tup
             rendered = [library.render_keyframes(name, c) for c in combos]
             frames = np.array([warp_to(ref.positions, r.positions) for r in rendered])
         key = ref.key_frames[0] if ref.key_frames else _key_frame(ref.positions)
-        q = np.repeat(robot.neutral[None], len(frames), axis=0)
-        q[:, ref.channels] = frames[:, key]
+        q = robot.full_frames(ref.channels, frames[:, key])
         measured = _measure(robot, name, q)
         if measured is not None:
             params = measured
