@@ -7,6 +7,7 @@ lift is spread over neighbouring frames so it fades in and out, then everything 
 from __future__ import annotations
 
 import numpy as np
+from scipy.ndimage import maximum_filter1d
 
 LIFT = {"shoulder_pitch": 1.0, "elbow": 0.6}   # direction of the lift, per radian of s
 LIFT_STEP_RAD = 0.05
@@ -39,9 +40,9 @@ def lift_clear(robot, checker, q: np.ndarray) -> tuple[np.ndarray, bool]:
             free = np.flatnonzero(~checker.collides_batch(trial))
             s[t] = steps[free[0]] if free.size else LIFT_MAX_RAD
         # whole within FADE_FRAMES of a lifted frame, then a linear fade over as many again
-        env = np.array([s[max(0, t - FADE_FRAMES):t + FADE_FRAMES + 1].max() for t in range(len(s))])
-        kernel = np.ones(2 * FADE_FRAMES + 1) / (2 * FADE_FRAMES + 1)
-        wide = np.array([env[max(0, t - FADE_FRAMES):t + FADE_FRAMES + 1].max() for t in range(len(env))])
-        smooth = np.convolve(np.pad(wide, FADE_FRAMES, mode="edge"), kernel, "valid")
+        window = 2 * FADE_FRAMES + 1
+        env = maximum_filter1d(s, window, mode="nearest")
+        wide = maximum_filter1d(env, window, mode="nearest")
+        smooth = np.convolve(np.pad(wide, FADE_FRAMES, mode="edge"), np.ones(window) / window, "valid")
         out = np.clip(out + np.maximum(env, smooth)[:, None] * d[None], robot.lower, robot.upper)
     return out, not checker.collides_batch(out).any()
