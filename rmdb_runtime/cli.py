@@ -387,7 +387,8 @@ def cmd_db(args) -> int:
                                 levels=args.levels, expand=args.expand)
         for m, v in result["methods"].items():
             print(f"{m:11s} mAP {v['mean_average_precision']:.3f}  recall@0FP {v['mean_recall_at_0fp']:.3f} "
-                  f"(min {v['min_recall_at_0fp']:.3f})  build {v['build_s']:.1f} s "
+                  f"(min {v['min_recall_at_0fp']:.3f})  in top {v['top_n']} {v['mean_found_in_top']:.3f}  "
+                  f"build {v['build_s']:.1f} s "
                   f"({v['build_frames_per_s']:.0f} frames/s)  query p50 {v['query_ms']['p50']:.1f} ms",
                   file=sys.stderr)
     elif args.db_cmd == "query":

@@ -9,7 +9,7 @@ import pytest
 
 from rmdb_runtime.motion.classify.bag_of_features import (
     BagOfFeatures, Factor, cumulative_counts, intersection_scores, pyramid_histograms, pyramid_weights)
-from rmdb_runtime.motion.classify.evaluation import evaluate, load_msrc12, query_span, score_ranking
+from rmdb_runtime.motion.classify.evaluation import evaluate, load_msrc12, person_pairs, query_span, score_ranking
 from rmdb_runtime.motion.classify.features import motion_features, movement_spectra
 from rmdb_runtime.motion.classify.match_web import match_regions, refine_span, subsequence_dtw
 from rmdb_runtime.motion.classify.retrieval import MotionIndex, RetrievalConfig, Span
@@ -158,15 +158,21 @@ def test_query_expansion_reorders_the_refined_spans_and_keeps_planted_gestures_f
 
 def test_scoring_claims_each_action_point_once():
     class R:
-        def __init__(self, gesture, tags):
-            self.gesture, self.tags = gesture, np.array(tags)
-    recs = [R("G1", [100, 300]), R("G2", [100])]
-    allowed = np.array([True, True])
-    spans = [Span(0, 80, 120, 0.9), Span(0, 90, 130, 0.8), Span(1, 80, 120, 0.7), Span(0, 280, 320, 0.6)]
-    s = score_ranking(spans, recs, "G1", allowed)
-    assert s["n_true"] == 2 and s["found"] == 2
-    assert s["recall_at_0fp"] == pytest.approx(0.5)          # second span re-claims: a false positive
-    assert s["average_precision"] == pytest.approx((1 / 1 + 2 / 4) / 2)
+        def __init__(self, gesture, tags, person):
+            self.gesture, self.tags, self.person = gesture, np.array(tags), person
+    recs = [R("G1", [100, 300], "p01"), R("G2", [100], "p01"), R("G1", [50], "p02")]
+    allowed = np.array([True, True, True])
+    spans = [Span(0, 80, 120, 0.9), Span(0, 90, 130, 0.8), Span(1, 80, 120, 0.7), Span(0, 280, 320, 0.6),
+             Span(2, 40, 60, 0.5)]
+    s = score_ranking(spans, recs, "G1", allowed, top_n=4)
+    assert s["n_true"] == 3 and s["found"] == 3
+    assert s["recall_at_0fp"] == pytest.approx(1 / 3)        # second span re-claims: a false positive
+    assert s["average_precision"] == pytest.approx((1 / 1 + 2 / 4 + 3 / 5) / 3)
+    assert s["by_person"] == {"p01": {"n_true": 2, "before_first_fp": 1, "in_top": 2},
+                              "p02": {"n_true": 1, "before_first_fp": 0, "in_top": 0}}
+    pairs = person_pairs([("p03", s["by_person"])])
+    assert pairs["p03"]["p01"] == {"recall_at_0fp": 0.5, "found_in_top": 1.0}
+    assert pairs["p03"]["p02"] == {"recall_at_0fp": 0.0, "found_in_top": 0.0}
     assert query_span(np.array([100, 160, 400]), 1, RATE_HZ, 500) == (130, 220)
 
 
@@ -180,6 +186,10 @@ def test_leave_one_person_out_retrieval_on_msrc12_beats_chance(shared_data):
     # one gesture in twelve: a random ranking has an average precision near 1/12
     assert m["mean_average_precision"] > 2.0 / 12
     assert 0.0 <= m["min_recall_at_0fp"] <= m["mean_recall_at_0fp"] <= 1.0
+    pairs = m["gestures"]["G1"]["persons"]          # the one query's person searched the other's
+    (qp, row), = pairs.items()
+    assert set(row) == {"p01", "p03"} - {qp}
+    assert all(0.0 <= v <= 1.0 for qp in pairs.values() for row in qp.values() for v in row.values())
 
 
 @pytest.mark.data

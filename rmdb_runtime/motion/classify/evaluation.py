@@ -6,6 +6,10 @@ other selected persons. A retrieved span is correct when it contains an action p
 query's gesture not already claimed by a higher-ranked span; anything else is a false
 positive. Per query: recall at zero false positives (the correct spans ranked above the first
 false one over the true instances: the "proportion" of Fig. 4.7) and average precision.
+Two diagnostics beside them: the share of true instances within the best `refine_top` spans
+(what a perfect re-ranking of the refined spans could reach), and both figures per pair of
+query person and person searched, which shows when one person's style of a gesture does not
+find another's at all.
 """
 
 from __future__ import annotations
@@ -113,10 +117,18 @@ def choose_queries(recs: list[TaggedRecording], per_gesture: int, seed: int) -> 
     return out
 
 
-def score_ranking(spans, recs: list[TaggedRecording], gesture: str, allowed: np.ndarray) -> dict:
+def score_ranking(spans, recs: list[TaggedRecording], gesture: str, allowed: np.ndarray,
+                  top_n: int = 200) -> dict:
+    """Recall at zero false positives and average precision of one ranking, plus, per person
+    searched, how many of their instances came before the first false positive and how many
+    within the `top_n` best spans (what a perfect re-ranking of those could reach)."""
     truth = {i: list(r.tags) for i, r in enumerate(recs) if allowed[i] and r.gesture == gesture}
     n_true = sum(len(v) for v in truth.values())
     claimed = {i: np.zeros(len(v), bool) for i, v in truth.items()}
+    by_person: dict[str, dict] = {}
+    for i, v in truth.items():
+        row = by_person.setdefault(getattr(recs[i], "person", ""), {"n_true": 0, "before_first_fp": 0, "in_top": 0})
+        row["n_true"] += len(v)
     hits, precisions, first_fp = 0, [], None
     for rank, s in enumerate(spans, start=1):
         correct = False
@@ -131,13 +143,32 @@ def score_ranking(spans, recs: list[TaggedRecording], gesture: str, allowed: np.
         if correct:
             hits += 1
             precisions.append(hits / rank)
+            row = by_person[getattr(recs[s.recording], "person", "")]
+            row["before_first_fp"] += first_fp is None
+            row["in_top"] += rank <= top_n
         elif first_fp is None:
             first_fp = hits
         if hits == n_true:
             break
     recall0 = (hits if first_fp is None else first_fp) / n_true if n_true else 0.0
     ap = sum(precisions) / n_true if n_true else 0.0
-    return {"n_true": n_true, "recall_at_0fp": recall0, "average_precision": ap, "found": hits}
+    return {"n_true": n_true, "recall_at_0fp": recall0, "average_precision": ap, "found": hits,
+            "by_person": by_person}
+
+
+def person_pairs(rows: list[tuple[str, dict]]) -> dict:
+    """(query person, by_person) of many queries -> query person -> person searched -> the mean
+    share of that person's instances before the first false positive and within the top spans.
+    A pair near zero in both is a style the query does not find at all."""
+    acc: dict[str, dict[str, list]] = {}
+    for qp, by_person in rows:
+        for tp, row in by_person.items():
+            if row["n_true"]:
+                acc.setdefault(qp, {}).setdefault(tp, []).append(
+                    (row["before_first_fp"] / row["n_true"], row["in_top"] / row["n_true"]))
+    return {qp: {tp: {"recall_at_0fp": float(np.mean([x[0] for x in v])),
+                      "found_in_top": float(np.mean([x[1] for x in v]))}
+                 for tp, v in sorted(d.items())} for qp, d in sorted(acc.items())}
 
 
 def evaluate(recs: list[TaggedRecording], methods=METHODS, per_gesture: int = 10, seed: int = 0,
@@ -165,18 +196,25 @@ def evaluate(recs: list[TaggedRecording], methods=METHODS, per_gesture: int = 10
             t1 = time.perf_counter()
             spans = idx.query(feats[ri][a:b], allowed)
             q_ms.append(1e3 * (time.perf_counter() - t1))
-            per_g.setdefault(r.gesture, []).append(score_ranking(spans, recs, r.gesture, allowed))
+            scored = score_ranking(spans, recs, r.gesture, allowed, cfg.refine_top)
+            scored["query_person"] = r.person
+            scored["found_in_top"] = sum(v["in_top"] for v in scored["by_person"].values()) / max(1, scored["n_true"])
+            per_g.setdefault(r.gesture, []).append(scored)
             if prog:
                 prog(n + 1, len(queries))
         gestures = {}
         for g, rows in sorted(per_g.items(), key=lambda kv: int(kv[0][1:])):
             gestures[g] = {"queries": len(rows),
                            "recall_at_0fp": float(np.mean([x["recall_at_0fp"] for x in rows])),
-                           "average_precision": float(np.mean([x["average_precision"] for x in rows]))}
+                           "average_precision": float(np.mean([x["average_precision"] for x in rows])),
+                           "found_in_top": float(np.mean([x["found_in_top"] for x in rows])),
+                           "persons": person_pairs([(x["query_person"], x["by_person"]) for x in rows])}
         result["methods"][method] = {
             "gestures": gestures,
             "mean_recall_at_0fp": float(np.mean([g["recall_at_0fp"] for g in gestures.values()])),
             "mean_average_precision": float(np.mean([g["average_precision"] for g in gestures.values()])),
+            "mean_found_in_top": float(np.mean([g["found_in_top"] for g in gestures.values()])),
+            "top_n": cfg.refine_top,
             "min_recall_at_0fp": float(min(g["recall_at_0fp"] for g in gestures.values())),
             "build_s": build_s,
             "build_frames_per_s": frames / build_s,
