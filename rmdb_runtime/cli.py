@@ -384,7 +384,7 @@ def cmd_db(args) -> int:
     if args.db_cmd == "evaluate":
         result = c.cmd_evaluate(args.data, args.persons, args.method, args.queries_per_gesture,
                                 args.seed, refine=not args.no_refine, k_m=args.k_m, k_a=args.k_a,
-                                levels=args.levels, expand=args.expand)
+                                levels=args.levels, expand=args.expand, protocol=args.protocol)
         for m, v in result["methods"].items():
             print(f"{m:11s} mAP {v['mean_average_precision']:.3f}  recall@0FP {v['mean_recall_at_0fp']:.3f} "
                   f"(min {v['min_recall_at_0fp']:.3f})  in top {v['top_n']} {v['mean_found_in_top']:.3f}  "
@@ -617,6 +617,8 @@ def build_parser() -> argparse.ArgumentParser:
     de.add_argument("--persons", help="e.g. p01,p03-p05 (default: all)")
     de.add_argument("--method", help="bomf, matchweb-p, matchweb-f, bof-p, comma-separated (default: all)")
     de.add_argument("--queries-per-gesture", type=int, default=10)
+    de.add_argument("--protocol", choices=("leave-one-person-out", "within-person"), default="leave-one-person-out",
+                    help="search other persons' recordings (the default) or the query person's own")
     de.add_argument("--seed", type=int, default=0)
     de.add_argument("--no-refine", action="store_true", help="skip bomf's DP refinement")
     de.add_argument("--k-m", type=int, help="clusters per movement factor (default 4, thesis 4.1.1)")

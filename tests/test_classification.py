@@ -9,7 +9,8 @@ import pytest
 
 from rmdb_runtime.motion.classify.bag_of_features import (
     BagOfFeatures, Factor, cumulative_counts, intersection_scores, pyramid_histograms, pyramid_weights)
-from rmdb_runtime.motion.classify.evaluation import evaluate, load_msrc12, person_pairs, query_span, score_ranking
+from rmdb_runtime.motion.classify.evaluation import (choose_queries, evaluate, load_msrc12, person_pairs, query_span,
+                                                     score_ranking, searched)
 from rmdb_runtime.motion.classify.features import motion_features, movement_spectra
 from rmdb_runtime.motion.classify.match_web import match_regions, refine_span, subsequence_dtw
 from rmdb_runtime.motion.classify.retrieval import MotionIndex, RetrievalConfig, Span
@@ -190,6 +191,21 @@ def test_leave_one_person_out_retrieval_on_msrc12_beats_chance(shared_data):
     (qp, row), = pairs.items()
     assert set(row) == {"p01", "p03"} - {qp}
     assert all(0.0 <= v <= 1.0 for qp in pairs.values() for row in qp.values() for v in row.values())
+
+
+def test_within_person_protocol_searches_only_the_query_persons_other_recordings():
+    class R:
+        def __init__(self, person, gesture):
+            self.person, self.gesture, self.tags = person, gesture, np.array([10, 40])
+    recs = [R("p01", "G1"), R("p01", "G1"), R("p01", "G2"), R("p02", "G1"), R("p02", "G2")]
+    assert searched(recs, 0, "within-person").tolist() == [False, True, True, False, False]
+    assert searched(recs, 0, "leave-one-person-out").tolist() == [False, False, False, True, True]
+    with pytest.raises(ValueError, match="protocol"):
+        searched(recs, 0, "everything")
+    # p02 has one G1 recording: within one person it has nothing to find, so it is never a query
+    eligible = np.array([True, True, False, False, False])
+    qs = choose_queries(recs, 4, 0, eligible)
+    assert {ri for ri, _ in qs} == {0, 1} and len(qs) == 4
 
 
 @pytest.mark.data

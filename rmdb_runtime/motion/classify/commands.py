@@ -70,14 +70,15 @@ def _progress(label: str) -> Progress:
 
 def cmd_evaluate(data: str, persons: str | None, method: str | None, per_gesture: int, seed: int,
                  refine: bool = True, k_m: int | None = None, k_a: int | None = None,
-                 levels: int | None = None, expand: int | None = None) -> dict:
+                 levels: int | None = None, expand: int | None = None,
+                 protocol: str = "leave-one-person-out") -> dict:
     fmt, directory = parse_source(data)
     if fmt != "msrc12":
         raise RmdbError(f"--data: evaluation needs tagged recordings, msrc12:DIR (got {fmt}:)")
     t0 = time.perf_counter()
     recs, skipped = load_msrc12(directory, parse_persons(persons), progress=_progress("load"))
     load_s = time.perf_counter() - t0
-    if len({r.person for r in recs}) < 2:
+    if protocol == "leave-one-person-out" and len({r.person for r in recs}) < 2:
         raise RmdbError(f"{directory}: leave-one-person-out needs recordings of two or more persons")
     cfg = replace(RetrievalConfig(), seed=seed, refine=refine)
     for key, value in (("k_m", k_m), ("k_a", k_a), ("levels", levels), ("expand", expand)):
@@ -85,7 +86,8 @@ def cmd_evaluate(data: str, persons: str | None, method: str | None, per_gesture
             if value < (0 if key in ("levels", "expand") else 1):
                 raise RmdbError(f"--{key.replace('_', '-')}: {value} is out of range")
             cfg = replace(cfg, **{key: value})
-    result = evaluate(recs, parse_methods(method), per_gesture, seed, cfg, progress_factory=_progress)
+    result = evaluate(recs, parse_methods(method), per_gesture, seed, cfg, progress_factory=_progress,
+                      protocol=protocol)
     result["load_s"] = load_s
     result["skipped"] = [{"file": f, "reason": r} for f, r in skipped]
     result["data"] = str(directory)

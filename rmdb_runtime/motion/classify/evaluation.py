@@ -95,14 +95,16 @@ def query_span(tags: np.ndarray, k: int, rate_hz: float, n_frames: int) -> tuple
     return max(0, a), min(n_frames, b)
 
 
-def choose_queries(recs: list[TaggedRecording], per_gesture: int, seed: int) -> list[tuple[int, int]]:
-    """(recording, tag index) pairs: per gesture, round-robin over persons, seeded."""
+def choose_queries(recs: list[TaggedRecording], per_gesture: int, seed: int,
+                   eligible: np.ndarray | None = None) -> list[tuple[int, int]]:
+    """(recording, tag index) pairs: per gesture, round-robin over persons, seeded; only from
+    `eligible` recordings when given."""
     rng = np.random.default_rng(seed)
     out = []
     for g in sorted({r.gesture for r in recs}, key=lambda s: int(s[1:])):
         by_person: dict[str, list[tuple[int, int]]] = {}
         for i, r in enumerate(recs):
-            if r.gesture == g:
+            if r.gesture == g and (eligible is None or eligible[i]):
                 by_person.setdefault(r.person, []).extend((i, k) for k in range(len(r.tags)))
         pools = [by_person[p] for p in sorted(by_person)]
         for pool in pools:
@@ -171,13 +173,37 @@ def person_pairs(rows: list[tuple[str, dict]]) -> dict:
                  for tp, v in sorted(d.items())} for qp, d in sorted(acc.items())}
 
 
+PROTOCOLS = ("leave-one-person-out", "within-person")
+
+
+def searched(recs: list[TaggedRecording], query_rec: int, protocol: str) -> np.ndarray:
+    """Which recordings a query from `query_rec` is searched in. leave-one-person-out (the
+    contract): every other person's. within-person (a diagnostic, and the thesis' own case of
+    one actor's long capture): the same person's other recordings, every gesture."""
+    persons = np.array([r.person for r in recs])
+    me = recs[query_rec].person
+    if protocol == "leave-one-person-out":
+        return persons != me
+    if protocol == "within-person":
+        out = persons == me
+        out[query_rec] = False
+        return out
+    raise ValueError(f"unknown protocol {protocol!r}; one of {', '.join(PROTOCOLS)}")
+
+
 def evaluate(recs: list[TaggedRecording], methods=METHODS, per_gesture: int = 10, seed: int = 0,
-             cfg: RetrievalConfig = RetrievalConfig(), progress_factory=None) -> dict:
-    queries = choose_queries(recs, per_gesture, seed)
+             cfg: RetrievalConfig = RetrievalConfig(), progress_factory=None,
+             protocol: str = "leave-one-person-out") -> dict:
+    masks = [searched(recs, i, protocol) for i in range(len(recs))]
+    # a query needs a true instance to find: within one person, a second recording of its gesture
+    eligible = np.array([any(m[j] and recs[j].gesture == r.gesture for j in range(len(recs)))
+                         for r, m in zip(recs, masks)])
+    queries = choose_queries(recs, per_gesture, seed, eligible)
     persons = np.array([r.person for r in recs])
     frames = sum(r.seq.n_frames for r in recs)
     result = {"recordings": len(recs), "frames": int(frames), "persons": sorted(set(persons)),
-              "queries": len(queries), "queries_per_gesture": per_gesture, "methods": {}}
+              "protocol": protocol, "queries": len(queries), "queries_per_gesture": per_gesture,
+              "methods": {}}
     for method in methods:
         idx = MotionIndex(method, cfg)
         t0 = time.perf_counter()
@@ -192,7 +218,7 @@ def evaluate(recs: list[TaggedRecording], methods=METHODS, per_gesture: int = 10
             a, b = query_span(r.tags, k, r.seq.rate_hz, r.seq.n_frames)
             if ri not in feats:
                 feats[ri] = idx.features(r.seq)[0]
-            allowed = persons != r.person
+            allowed = masks[ri]
             t1 = time.perf_counter()
             spans = idx.query(feats[ri][a:b], allowed)
             q_ms.append(1e3 * (time.perf_counter() - t1))
