@@ -192,9 +192,10 @@ def plot_coverage(out_png, gesture: str = "POINT", n: int = 9, samples: int = 10
         targets = np.column_stack([rng.uniform(*area["x"], samples), rng.uniform(*area["y"], samples),
                                    np.full(samples, area["z"])])
         synth = np.array([ex.synthesize(t)[ex.key_frame] for t in targets])
-        got = hand_positions(robot, synth, ex.channels)[:, :2]
+        hands = hand_positions(robot, synth, ex.channels)
+        got = hands[:, :2]
         examples, labels, scale = ex.params[:, :2], ("x (lateral) [mm]", "y (height) [mm]"), 1000.0
-        err = np.linalg.norm(hand_positions(robot, synth, ex.channels) - targets, axis=1)
+        err = np.linalg.norm(hands - targets, axis=1)
     else:
         ex = pb._gaze_examples(robot, lib, n)
         area = pb.GAZE_AREA
