@@ -169,6 +169,7 @@ def test_scoring_claims_each_action_point_once():
     assert s["n_true"] == 3 and s["found"] == 3
     assert s["recall_at_0fp"] == pytest.approx(1 / 3)        # second span re-claims: a false positive
     assert s["average_precision"] == pytest.approx((1 / 1 + 2 / 4 + 3 / 5) / 3)
+    assert s["found_in_top"] == pytest.approx(2 / 3)          # the p02 hit is ranked fifth
     assert s["by_person"] == {"p01": {"n_true": 2, "before_first_fp": 1, "in_top": 2},
                               "p02": {"n_true": 1, "before_first_fp": 0, "in_top": 0}}
     pairs = person_pairs([("p03", s["by_person"])])

@@ -129,9 +129,9 @@ def score_ranking(spans, recs: list[TaggedRecording], gesture: str, allowed: np.
     claimed = {i: np.zeros(len(v), bool) for i, v in truth.items()}
     by_person: dict[str, dict] = {}
     for i, v in truth.items():
-        row = by_person.setdefault(getattr(recs[i], "person", ""), {"n_true": 0, "before_first_fp": 0, "in_top": 0})
+        row = by_person.setdefault(recs[i].person, {"n_true": 0, "before_first_fp": 0, "in_top": 0})
         row["n_true"] += len(v)
-    hits, precisions, first_fp = 0, [], None
+    hits, in_top, precisions, first_fp = 0, 0, [], None
     for rank, s in enumerate(spans, start=1):
         correct = False
         if s.recording in truth:
@@ -145,7 +145,8 @@ def score_ranking(spans, recs: list[TaggedRecording], gesture: str, allowed: np.
         if correct:
             hits += 1
             precisions.append(hits / rank)
-            row = by_person[getattr(recs[s.recording], "person", "")]
+            in_top += rank <= top_n
+            row = by_person[recs[s.recording].person]
             row["before_first_fp"] += first_fp is None
             row["in_top"] += rank <= top_n
         elif first_fp is None:
@@ -155,7 +156,7 @@ def score_ranking(spans, recs: list[TaggedRecording], gesture: str, allowed: np.
     recall0 = (hits if first_fp is None else first_fp) / n_true if n_true else 0.0
     ap = sum(precisions) / n_true if n_true else 0.0
     return {"n_true": n_true, "recall_at_0fp": recall0, "average_precision": ap, "found": hits,
-            "by_person": by_person}
+            "found_in_top": in_top / n_true if n_true else 0.0, "by_person": by_person}
 
 
 def person_pairs(rows: list[tuple[str, dict]]) -> dict:
@@ -195,9 +196,9 @@ def evaluate(recs: list[TaggedRecording], methods=METHODS, per_gesture: int = 10
              cfg: RetrievalConfig = RetrievalConfig(), progress_factory=None,
              protocol: str = "leave-one-person-out") -> dict:
     masks = [searched(recs, i, protocol) for i in range(len(recs))]
+    gestures_of = np.array([r.gesture for r in recs])
     # a query needs a true instance to find: within one person, a second recording of its gesture
-    eligible = np.array([any(m[j] and recs[j].gesture == r.gesture for j in range(len(recs)))
-                         for r, m in zip(recs, masks)])
+    eligible = np.array([(m & (gestures_of == r.gesture)).any() for r, m in zip(recs, masks)])
     queries = choose_queries(recs, per_gesture, seed, eligible)
     persons = np.array([r.person for r in recs])
     frames = sum(r.seq.n_frames for r in recs)
@@ -224,7 +225,6 @@ def evaluate(recs: list[TaggedRecording], methods=METHODS, per_gesture: int = 10
             q_ms.append(1e3 * (time.perf_counter() - t1))
             scored = score_ranking(spans, recs, r.gesture, allowed, cfg.refine_top)
             scored["query_person"] = r.person
-            scored["found_in_top"] = sum(v["in_top"] for v in scored["by_person"].values()) / max(1, scored["n_true"])
             per_g.setdefault(r.gesture, []).append(scored)
             if prog:
                 prog(n + 1, len(queries))
