@@ -20,7 +20,8 @@ class Clock(ABC):
 
     @abstractmethod
     async def sleep_until(self, deadline: float) -> None:
-        """Return at (never before) `deadline` on this clock."""
+        """Return at (never before) `deadline` on this clock, having yielded to the loop at
+        least once (DESIGN: liveness), however far in the past `deadline` is."""
 
     async def sleep(self, seconds: float) -> None:
         await self.sleep_until(self.now() + seconds)
@@ -45,9 +46,10 @@ class MonotonicClock(Clock):
         return time.monotonic()
 
     async def sleep_until(self, deadline: float) -> None:
+        """Every call yields to the loop at least once, even for a deadline already past: a
+        caller that loops on a stale deadline then shares the loop instead of freezing it."""
         delay = deadline - time.monotonic() - self.spin_s
-        if delay > 0:
-            await asyncio.sleep(delay)
+        await asyncio.sleep(max(delay, 0.0))
         # never return before the deadline; yield (not block) while waiting for it
         while time.monotonic() < deadline:
             await asyncio.sleep(0)

@@ -1,6 +1,7 @@
 import asyncio
 import os
 import shutil
+import signal
 import subprocess
 import sys
 import time
@@ -209,3 +210,80 @@ async def start_runtime(cfg_path):
 async def stop_runtime(rt, task):
     rt._shutdown.set()
     assert await asyncio.wait_for(task, 60) == 0
+
+
+class RealDaemon:
+    """A real `rmdb run` subprocess on the real clock, driven through its control socket the
+    way a lab drives it. `alive()` is the liveness probe the realclock tests share: the socket
+    answers within `timeout_s` and the executor is still ticking."""
+
+    def __init__(self, cfg: Path, tmp_path: Path):
+        self.cfg, self.tmp = cfg, tmp_path
+        self.sock = tmp_path / "control.sock"
+        self.stderr_path = tmp_path / "daemon.log"
+        self._stderr = open(self.stderr_path, "w")
+        self.proc = subprocess.Popen([sys.executable, "-m", "rmdb_runtime.cli", "--config", str(cfg), "run"],
+                                     cwd=REPO, stderr=self._stderr, text=True)
+        from rmdb_runtime.control import request
+
+        for _ in range(1200):  # a first start on a fresh machine compiles the numba kernels
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"daemon exited early: {self.log()}")
+            if self.sock.exists():
+                try:
+                    request(self.sock, "ping", timeout_s=1)
+                    return
+                except Exception:  # noqa: BLE001 - not ready yet
+                    pass
+            time.sleep(0.05)
+        self.kill()
+        raise RuntimeError("daemon did not come up")
+
+    def request(self, cmd: str, args: dict | None = None, timeout_s: float = 5.0) -> dict:
+        from rmdb_runtime.control import request
+
+        return request(self.sock, cmd, args, timeout_s=timeout_s)
+
+    def status(self, timeout_s: float = 5.0) -> dict:
+        reply = self.request("status", timeout_s=timeout_s)
+        assert reply["ok"], reply
+        return reply["result"]
+
+    def alive(self, window_s: float = 1.0, timeout_s: float = 3.0) -> dict:
+        """Assert the daemon answers and ticks at about its rate over `window_s`; the status."""
+        before = self.status(timeout_s)["executor"]
+        time.sleep(window_s)
+        after = self.status(timeout_s)
+        ticks = after["executor"]["ticks"] - before["ticks"]
+        rate_hz = after["executor"]["rate_hz"]
+        assert ticks >= 0.5 * rate_hz * window_s, f"{ticks} ticks in {window_s} s: the loop is stalling"
+        return after
+
+    def terminate(self, timeout_s: float = 20.0) -> int:
+        self.proc.send_signal(signal.SIGTERM)
+        return self.proc.wait(timeout_s)
+
+    def log(self) -> str:
+        self._stderr.flush()
+        return self.stderr_path.read_text()
+
+    def kill(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+        self._stderr.close()
+
+
+@pytest.fixture
+def real_daemon(tmp_path):
+    """Factory: real_daemon(**dotted config overrides) -> a RealDaemon (killed at teardown)."""
+    started = []
+
+    def start(**overrides):
+        d = RealDaemon(write_config(tmp_path, **overrides), tmp_path)
+        started.append(d)
+        return d
+
+    yield start
+    for d in started:
+        d.kill()
