@@ -82,6 +82,11 @@ class Performer:
     def busy(self) -> bool:
         return self._current is not None and not self._current.done()
 
+    async def wait_idle(self) -> None:
+        """Return once no interaction's gestures are playing (at once when none is)."""
+        while self.busy():
+            await asyncio.wait({self._current})
+
     async def perform(self, interaction: Interaction, speaker: Person | None) -> Performance:
         """Start `interaction` now; returns once its first gesture has its first setpoint and
         speech has started (the rest plays on in the background)."""

@@ -42,6 +42,9 @@ log = logging.getLogger("rmdb.runtime")
 SNAPSHOT_INTERVAL_S = 5.0
 PEOPLE_MOVE_M = 0.1   # a tracked person moving further than this is republished
 GAZE_TRACK_NAME = "GAZE_TRACK"
+# events waiting for the selector beyond this many are refused: an utterance that would be
+# answered seconds late is stale, and an unbounded backlog grows without end under a flood
+EVENT_QUEUE_MAX = 64
 # worker threads (gesture synthesis, the planner pool's plumbing) hand the GIL back to the
 # ticking loop within this long, instead of CPython's default 5 ms
 GIL_SWITCH_INTERVAL_S = 0.0002
@@ -91,7 +94,8 @@ class Runtime:
         self.last_speaker: str | None = None      # id of whoever spoke last (utterance events)
         self.listener = None
         self.camera = None
-        self.events: asyncio.Queue = asyncio.Queue()
+        self.events: asyncio.Queue = asyncio.Queue(maxsize=EVENT_QUEUE_MAX)
+        self.events_refused = 0
         self.last_event_s = self.clock.now()
         self.restarts: dict[str, int] = {}
         self.control = ControlServer(config.control.socket_path, {
@@ -301,11 +305,17 @@ class Runtime:
                 reply.set_result(record)
 
     async def _idle_loop(self) -> None:
+        """Nobody spoke for idle_s: an idle event. While the robot still performs, wait for it
+        to finish (a busy performer is not idleness, and waiting must not spin the loop)."""
         idle_s = self.config.rules.idle_s
         while True:
             await self.clock.sleep_until(self.last_event_s + idle_s)
-            if self.clock.now() - self.last_event_s >= idle_s and not self.performer.busy():
-                self.submit(Event("idle", self.clock.now(), people=tuple(self.people.values())))
+            if self.clock.now() - self.last_event_s < idle_s:
+                continue  # something happened meanwhile: sleep until its idle deadline
+            if self.performer.busy():
+                await self.performer.wait_idle()
+                continue
+            self.submit(Event("idle", self.clock.now(), people=tuple(self.people.values())))
 
     async def _snapshot_loop(self) -> None:
         """Memory backend with a snapshot file: flush changes every few seconds, atomically,
@@ -319,11 +329,19 @@ class Runtime:
                 text = backend.snapshot_text()  # copied on the loop, written off it
                 await self.clock.run_blocking(backend.save_snapshot, text)
 
-    def submit(self, event: Event, reply: asyncio.Future | None = None) -> None:
+    def submit(self, event: Event, reply: asyncio.Future | None = None) -> bool:
+        """Queue `event` for the selector; False (counted, logged) when the queue is full."""
+        try:
+            self.events.put_nowait((event, reply))
+        except asyncio.QueueFull:
+            self.events_refused += 1
+            log.warning("%s event refused: %d events are already waiting", event.kind,
+                        self.events.qsize())
+            return False
         self.last_event_s = self.clock.now()
         if event.kind == "utterance" and event.speaker is not None:
             self.last_speaker = event.speaker.id
-        self.events.put_nowait((event, reply))
+        return True
 
     def _on_signal(self, sig) -> None:
         self._signals += 1
@@ -344,6 +362,7 @@ class Runtime:
                       "interactions": self.selector.count if self.selector else 0,
                       "rule_errors": self.selector.rule_errors if self.selector else 0},
             "restarts": dict(self.restarts),
+            "events": {"waiting": self.events.qsize(), "refused": self.events_refused},
             "pid": os.getpid(),
             "uptime_s": time.monotonic() - self.started_s,
             "config": str(self.config.path),
@@ -408,12 +427,11 @@ class Runtime:
                                                 names=self.config.speech.names,
                                                 stopwords_file=self.config.rules.stopwords_file),
                       speaker=speaker, people=tuple(self.people.values()))
-        if not args.get("wait", True):
-            self.submit(event)
-            return {"queued": True}
-        reply = asyncio.get_running_loop().create_future()
-        self.submit(event, reply)
-        return await reply
+        reply = None if not args.get("wait", True) else asyncio.get_running_loop().create_future()
+        if not self.submit(event, reply):
+            raise RequestError("busy", f"{self.events.qsize()} events are waiting for the "
+                                       "selector; utterance not queued, try again")
+        return {"queued": True} if reply is None else await reply
 
     async def _say(self, args: dict) -> dict:
         """{"sentence": str, "emotion": "NORMAL|SAD|ANGRY|JOYFUL|HAPPY"}: speak now, with the
