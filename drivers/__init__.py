@@ -15,7 +15,7 @@ from __future__ import annotations
 import importlib
 from pathlib import Path
 
-from .base import Driver, Health
+from .base import DEFAULT_RATE_HZ, Driver, Health
 
 BACKENDS = {
     "mock": ("drivers.mock", "MockDriver"),
@@ -34,9 +34,11 @@ def driver_class(name: str) -> type[Driver]:
     return getattr(importlib.import_module(module), cls)
 
 
-def make_driver(name: str, robot, options: dict | None = None, clock=None) -> Driver:
-    """Build the backend `name` for `robot` with its options block from config."""
-    return driver_class(name)(robot, dict(options or {}), clock=clock)
+def make_driver(name: str, robot, options: dict | None = None, clock=None,
+                rate_hz: float = DEFAULT_RATE_HZ) -> Driver:
+    """Build the backend `name` for `robot` with its options block from config; `rate_hz` is
+    the setpoint stream's rate (the wire-level velocity limit is per frame at that rate)."""
+    return driver_class(name)(robot, dict(options or {}), clock=clock, rate_hz=rate_hz)
 
 
 __all__ = ["BACKENDS", "DEFAULT_CHANNEL_MAP", "Driver", "Health", "driver_class", "make_driver"]

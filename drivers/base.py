@@ -7,8 +7,11 @@
     safe_stop(frame)  hold the robot at `frame` (the controller's own hold where it has one)
     health()          a Health snapshot
 
-Every frame is clamped to the description's position limits here as well as in the executor:
-no driver ever puts an out-of-limit value on a wire. Backends over real I/O share
+Every frame is clamped to the description's position limits and, against the last frame that
+reached the wire, to the per-tick velocity limits, here as well as in the executor: no driver
+ever puts an out-of-limit value or a step on a wire (`frames_over_velocity` counts the frames
+this last line of defence had to slow; the executor keeps it at zero). Writes are serialised
+by a lock, so a `StallGuard` thread can send hold frames while the tick loop is stalled. Backends over real I/O share
 `ReconnectingDriver`: a failing port or bus is reported in health, frames during the outage
 are dropped (a stale setpoint must never be replayed), and the connection is retried with
 exponential backoff.
@@ -17,6 +20,7 @@ exponential backoff.
 from __future__ import annotations
 
 import logging
+import threading
 import time
 from abc import ABC, abstractmethod
 from dataclasses import asdict, dataclass
@@ -26,6 +30,9 @@ import numpy as np
 from rmdb_runtime.errors import DriverError
 
 log = logging.getLogger("rmdb.driver")
+
+DEFAULT_RATE_HZ = 30.0
+VELOCITY_TOLERANCE = 1e-9  # rounding slack on the per-frame step limit, joint units
 
 
 @dataclass
@@ -37,6 +44,8 @@ class Health:
     frames_clamped: int = 0
     errors: int = 0
     reconnects: int = 0
+    frames_over_velocity: int = 0  # frames the wire-level velocity limit had to slow
+    hold_frames: int = 0  # frames a StallGuard sent while the tick loop was stalled
     last_error: str | None = None
     since_s: float = 0.0  # monotonic time of the last state change
 
@@ -49,12 +58,15 @@ class Driver(ABC):
 
     backend = "abstract"
 
-    def __init__(self, robot, options: dict, clock=None):
+    def __init__(self, robot, options: dict, clock=None, rate_hz: float = DEFAULT_RATE_HZ):
         self.robot = robot
         self.options = options
         self.clock = clock
         self._lower = robot.lower
         self._upper = robot.upper
+        self._max_step = robot.velocity_limit / float(rate_hz)  # per frame at the stream rate
+        self._last_sent: np.ndarray | None = None  # what the robot last received
+        self._io_lock = threading.RLock()  # the tick loop and a StallGuard thread both write
         self._health = Health(self.backend, since_s=time.monotonic())
 
     # ---- public protocol ---------------------------------------------------------------------
@@ -70,15 +82,33 @@ class Driver(ABC):
                 self._set_state("closed")
 
     def write(self, frame: np.ndarray) -> bool:
-        frame = self._clamp(frame)
-        if self._health.state == "closed":
-            raise DriverError(f"{self.backend} driver: write on a closed driver")
-        sent = self._write(frame)
-        if sent:
-            self._health.frames_written += 1
-        else:
-            self._health.frames_dropped += 1
-        return sent
+        with self._io_lock:
+            frame = self._limit_step(self._clamp(frame))
+            if self._health.state == "closed":
+                raise DriverError(f"{self.backend} driver: write on a closed driver")
+            sent = self._write(frame)
+            if sent:
+                self._health.frames_written += 1
+                self._last_sent = frame
+            else:
+                self._health.frames_dropped += 1
+            return sent
+
+    def hold(self) -> bool:
+        """Send the last frame the robot received once more (a StallGuard's keep-alive while
+        the tick loop is stalled); False when there is none or it could not be sent."""
+        with self._io_lock:
+            if self._last_sent is None or self._health.state == "closed":
+                return False
+            sent = self.write(self._last_sent)
+            if sent:
+                self._health.hold_frames += 1
+            return sent
+
+    def last_sent(self) -> np.ndarray | None:
+        """The last frame that reached the wire (what a controller without feedback holds)."""
+        with self._io_lock:
+            return None if self._last_sent is None else self._last_sent.copy()
 
     def read(self) -> np.ndarray | None:
         return None
@@ -88,8 +118,9 @@ class Driver(ABC):
 
     def safe_stop(self, frame: np.ndarray) -> None:
         """Hold at `frame`. The default streams it once more; buses with a hold command use it."""
-        if self._health.state != "closed":
-            self.write(frame)
+        with self._io_lock:
+            if self._health.state != "closed":
+                self.write(frame)
 
     def health(self) -> Health:
         return Health(**asdict(self._health))
@@ -129,6 +160,18 @@ class Driver(ABC):
             self._health.frames_clamped += 1
         return clamped
 
+    def _limit_step(self, frame: np.ndarray) -> np.ndarray:
+        """Per-frame velocity limit against the last frame on the wire (after a reconnection
+        too: a controller that lost its link holds the last frame it got)."""
+        if self._last_sent is None:
+            return frame
+        step = frame - self._last_sent
+        if np.all(np.abs(step) <= self._max_step + VELOCITY_TOLERANCE):
+            return frame
+        self._health.frames_over_velocity += 1
+        return np.clip(self._last_sent + np.clip(step, -self._max_step, self._max_step),
+                       self._lower, self._upper)
+
     def _set_state(self, state: str, error: str | None = None) -> None:
         if error is not None:
             self._health.last_error = error
@@ -144,8 +187,8 @@ class ReconnectingDriver(Driver):
     Options: reconnect_initial_s (first retry delay), reconnect_max_s (backoff ceiling).
     """
 
-    def __init__(self, robot, options: dict, clock=None):
-        super().__init__(robot, options, clock)
+    def __init__(self, robot, options: dict, clock=None, rate_hz: float = DEFAULT_RATE_HZ):
+        super().__init__(robot, options, clock, rate_hz)
         self._backoff_initial_s = float(options.get("reconnect_initial_s", 0.1))
         self._backoff_max_s = float(options.get("reconnect_max_s", 5.0))
         self._backoff_s = self._backoff_initial_s

@@ -12,7 +12,7 @@ import can
 import numpy as np
 
 from . import DEFAULT_CHANNEL_MAP
-from .base import ReconnectingDriver
+from .base import DEFAULT_RATE_HZ, ReconnectingDriver
 from .calibration import load_channel_map
 
 
@@ -31,8 +31,8 @@ def setpoint_messages(raw: np.ndarray, layout: dict, seq: int) -> list[can.Messa
 class CanDriver(ReconnectingDriver):
     backend = "can"
 
-    def __init__(self, robot, options: dict, clock=None):
-        super().__init__(robot, options, clock)
+    def __init__(self, robot, options: dict, clock=None, rate_hz: float = DEFAULT_RATE_HZ):
+        super().__init__(robot, options, clock, rate_hz)
         self.map = load_channel_map(options.get("channel_map") or DEFAULT_CHANNEL_MAP, robot)
         self.layout = self.map.can
         self.bus_kwargs = {k: options[k] for k in ("interface", "channel", "bitrate")
@@ -59,29 +59,31 @@ class CanDriver(ReconnectingDriver):
         self._seq = (self._seq + 1) & 0xFF
 
     def safe_stop(self, frame: np.ndarray) -> None:
-        self.write(frame)
-        if self._connected:
-            try:
-                self.bus.send(can.Message(arbitration_id=int(self.layout["hold_id"]),
-                                          is_extended_id=False, data=b"\x01"), timeout=0.01)
-            except Exception as exc:  # noqa: BLE001
-                self._fault(exc)
+        with self._io_lock:
+            self.write(frame)
+            if self._connected:
+                try:
+                    self.bus.send(can.Message(arbitration_id=int(self.layout["hold_id"]),
+                                              is_extended_id=False, data=b"\x01"), timeout=0.01)
+                except Exception as exc:  # noqa: BLE001
+                    self._fault(exc)
 
     def read(self) -> np.ndarray | None:
         """Drain pending feedback frames; the latest measured frame once every group arrived."""
-        if not self._connected:
-            return None
         per = int(self.layout.get("channels_per_frame", 8))
         base = int(self.layout["feedback_base_id"])
-        try:
-            while (msg := self.bus.recv(timeout=0)) is not None:
-                k = msg.arbitration_id - base
-                if 0 <= k * per < self.map.n_channels:
-                    vals = np.frombuffer(bytes(msg.data), dtype=np.uint8)
-                    self._feedback[k * per:k * per + vals.size] = vals[:self.map.n_channels - k * per]
-        except Exception as exc:  # noqa: BLE001
-            self._fault(exc)
-            return None
+        with self._io_lock:
+            if not self._connected:
+                return None
+            try:
+                while (msg := self.bus.recv(timeout=0)) is not None:
+                    k = msg.arbitration_id - base
+                    if 0 <= k * per < self.map.n_channels:
+                        vals = np.frombuffer(bytes(msg.data), dtype=np.uint8)
+                        self._feedback[k * per:k * per + vals.size] = vals[:self.map.n_channels - k * per]
+            except Exception as exc:  # noqa: BLE001
+                self._fault(exc)
+                return None
         if np.isnan(self._feedback).any():
             return None
         return self.map.from_raw(self._feedback)

@@ -22,7 +22,7 @@ import numpy as np
 from rmdb_runtime.atomic import atomic_open
 from rmdb_runtime.clock import MonotonicClock
 
-from .base import Driver
+from .base import DEFAULT_RATE_HZ, Driver
 
 
 @numba.njit(cache=True, nogil=True)
@@ -49,8 +49,8 @@ def integrate(x, v, u, lower, upper, rate_limit, tau_s, zeta, dt_s, steps):
 class MockDriver(Driver):
     backend = "mock"
 
-    def __init__(self, robot, options: dict, clock=None):
-        super().__init__(robot, options, clock or MonotonicClock())
+    def __init__(self, robot, options: dict, clock=None, rate_hz: float = DEFAULT_RATE_HZ):
+        super().__init__(robot, options, clock or MonotonicClock(), rate_hz)
         self.time_constant_s = float(options.get("time_constant_s", 0.12))
         self.damping_ratio = float(options.get("damping_ratio", 0.9))
         self.substep_s = float(options.get("substep_s", 0.002))

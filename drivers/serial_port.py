@@ -16,7 +16,7 @@ import numpy as np
 import serial
 
 from . import DEFAULT_CHANNEL_MAP
-from .base import ReconnectingDriver
+from .base import DEFAULT_RATE_HZ, ReconnectingDriver
 from .calibration import load_channel_map
 
 
@@ -66,8 +66,8 @@ class FrameParser:
 class SerialDriver(ReconnectingDriver):
     backend = "serial"
 
-    def __init__(self, robot, options: dict, clock=None):
-        super().__init__(robot, options, clock)
+    def __init__(self, robot, options: dict, clock=None, rate_hz: float = DEFAULT_RATE_HZ):
+        super().__init__(robot, options, clock, rate_hz)
         self.map = load_channel_map(options.get("channel_map") or DEFAULT_CHANNEL_MAP, robot)
         layout = self.map.serial
         self.header = bytes(layout.get("header", [0xA5, 0x5A]))
@@ -100,23 +100,25 @@ class SerialDriver(ReconnectingDriver):
         self._seq = (self._seq + 1) & 0xFF
 
     def safe_stop(self, frame: np.ndarray) -> None:
-        self.write(frame)
-        if self._connected:
-            try:
-                self.port.write(encode_frame(self.header, self.type_hold, self._seq, b""))
-            except Exception as exc:  # noqa: BLE001
-                self._fault(exc)
+        with self._io_lock:
+            self.write(frame)
+            if self._connected:
+                try:
+                    self.port.write(encode_frame(self.header, self.type_hold, self._seq, b""))
+                except Exception as exc:  # noqa: BLE001
+                    self._fault(exc)
 
     def read(self) -> np.ndarray | None:
         """Parse pending bytes; the latest measured frame the controller reported, if any."""
-        if not self._connected:
-            return None
-        try:
-            waiting = self.port.in_waiting
-            data = self.port.read(waiting) if waiting else b""
-        except Exception as exc:  # noqa: BLE001
-            self._fault(exc)
-            return None
+        with self._io_lock:
+            if not self._connected:
+                return None
+            try:
+                waiting = self.port.in_waiting
+                data = self.port.read(waiting) if waiting else b""
+            except Exception as exc:  # noqa: BLE001
+                self._fault(exc)
+                return None
         for frame_type, _seq, payload in self.parser.feed(data):
             if frame_type == self.type_feedback and len(payload) == self.map.n_channels:
                 self._feedback = self.map.from_raw(np.frombuffer(payload, dtype=np.uint8))

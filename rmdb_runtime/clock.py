@@ -14,6 +14,8 @@ from abc import ABC, abstractmethod
 
 
 class Clock(ABC):
+    realtime = False  # True when this clock's seconds are wall-clock seconds
+
     @abstractmethod
     def now(self) -> float:
         """Seconds on this clock's time line (monotonic)."""
@@ -38,6 +40,8 @@ class MonotonicClock(Clock):
     last `spin_s` before a deadline is spent yielding to the loop (other ready tasks still
     run) instead of sleeping: ticks land within microseconds for ~3% of one core at 30 Hz.
     """
+
+    realtime = True
 
     def __init__(self, spin_s: float = 0.0015):
         self.spin_s = spin_s

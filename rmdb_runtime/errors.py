@@ -21,6 +21,10 @@ class GestureError(RmdbError):
     """A gesture is unknown or was given bad parameters."""
 
 
+class DriverFaultError(GestureError):
+    """Motion refused: the driver is faulted and the executor holds until it reconnects."""
+
+
 class MocapError(RmdbError):
     """A motion-capture file is malformed; the message names the file and, where known, the line."""
 

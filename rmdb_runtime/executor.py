@@ -28,8 +28,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from drivers.stall_guard import StallGuard
+
 from .clock import Clock
-from .errors import GestureError
+from .errors import DriverFaultError, GestureError
 from .motion.blend import (decaying_extrapolation, min_jerk, min_jerk_duration,
                            min_jerk_path, motion_graph_alpha, motion_graph_blend)
 from .motion.trajectory import Trajectory
@@ -252,6 +254,10 @@ class Executor:
         self._base_done: asyncio.Future | None = None
         self._last_clamp_log = -np.inf
         self._driver_state = None
+        self.reconnections = 0  # driver faults recovered: each resumed from the robot's state
+        # a hold frame from a thread when ticks stop (real clock only: virtual time may
+        # legitimately stand still while the wall clock runs)
+        self.guard = StallGuard(driver, self.period_s) if clock.realtime else None
         self._running = asyncio.Event()
         self.layers = self._make_layers()
 
@@ -293,6 +299,9 @@ class Executor:
         outside = [self.robot.channels[c].name for c in trajectory.channels if not lay.mask[c]]
         if outside:
             raise GestureError(f"{trajectory.name}: channels {outside} are not in layer {layer!r}")
+        if self.driver.state == "fault":
+            raise DriverFaultError(f"driver fault ({self.driver.health().last_error}): holding; "
+                                   f"{trajectory.name} refused until the driver reconnects")
         traj = trajectory.resampled(self.config.rate_hz)
         handle = PlayHandle(self, traj, layer)
         if self.holding:
@@ -351,6 +360,8 @@ class Executor:
         s = self.stats.summary()
         s.update({
             "rate_hz": self.config.rate_hz, "holding": self.holding, "hold_reason": self.hold_reason,
+            "faulted": self.driver.state == "fault", "reconnections": self.reconnections,
+            "stall_guard": self.guard.status() if self.guard is not None else None,
             "interruptible": self.config.interruptible,
             "layers": {n: (lay.track.handle.name if lay.track else None) for n, lay in self.layers.items()},
         })
@@ -358,22 +369,31 @@ class Executor:
 
     # ---- the loop ----------------------------------------------------------------------------
     async def run(self) -> None:
-        """Tick forever on absolute deadlines; cancel the task to end it."""
+        """Tick forever on absolute deadlines; cancel the task to end it. The stall guard
+        runs beside it and holds the robot from a thread if the loop stops ticking."""
         clock, period = self.clock, self.period_s
         anchor, k = clock.now(), 0
         self._running.set()
-        while True:
-            deadline = anchor + k * period
-            await clock.sleep_until(deadline)
-            woke = clock.now()
-            lateness = woke - deadline
-            if lateness > period:
-                self.stats.missed += int(lateness // period)
-                anchor, k = woke, 0  # re-anchor: no burst of catch-up ticks
-            c0 = time.perf_counter()
-            self.tick()
-            self.stats.record(lateness, time.perf_counter() - c0)
-            k += 1
+        if self.guard is not None:
+            self.guard.start()
+        try:
+            while True:
+                deadline = anchor + k * period
+                await clock.sleep_until(deadline)
+                woke = clock.now()
+                lateness = woke - deadline
+                if lateness > period:
+                    self.stats.missed += int(lateness // period)
+                    anchor, k = woke, 0  # re-anchor: no burst of catch-up ticks
+                c0 = time.perf_counter()
+                self.tick()
+                if self.guard is not None:
+                    self.guard.feed()
+                self.stats.record(lateness, time.perf_counter() - c0)
+                k += 1
+        finally:
+            if self.guard is not None:
+                self.guard.close()
 
     def tick(self) -> np.ndarray:
         """Compute, clamp and write one frame. Public so tests can single-step."""
@@ -386,12 +406,22 @@ class Executor:
         self.position = frame
         self.tick_index += 1
         try:
-            if not self.driver.write(frame):
-                self.stats.write_failures += 1
+            sent = self.driver.write(frame)
         except Exception as exc:  # noqa: BLE001 - the loop outlives any driver error
-            self.stats.write_failures += 1
+            sent = False
             log.error("driver write failed: %s", exc)
+        if not sent:
+            self.stats.write_failures += 1
+            self._follow_robot()
         return frame
+
+    def _follow_robot(self) -> None:
+        """A frame that did not reach the robot did not move it: the commanded state stays at
+        what the robot last received, so the next frame is measured from there (no step)."""
+        last = self.driver.last_sent()
+        if last is not None:
+            self.position = last
+            self.velocity = np.zeros_like(last)
 
     # ---- internals ---------------------------------------------------------------------------
     def _start(self, lay: _Layer, handle: PlayHandle, traj: Trajectory) -> None:
@@ -708,8 +738,35 @@ class Executor:
         return frame
 
     def _watch_driver(self) -> None:
+        """ros2_control's semantics: a fault means hold (and play() refuses motion); after
+        reconnection the commanded state becomes the robot's and the hold stays until the
+        next gesture, which ramps from there within the velocity limits."""
         state = self.driver.state
         if state != self._driver_state:
-            if state == "fault" and self._driver_state == "ok" and not self.holding:
+            if state == "fault":
                 self.stop(f"driver fault: {self.driver.health().last_error}")
+            elif state == "ok" and self._driver_state == "fault":
+                self._adopt_robot_state()
             self._driver_state = state
+
+    def _adopt_robot_state(self) -> None:
+        """After a reconnection: the measured state if the driver reports one, else the last
+        frame the robot received (a controller that lost its link holds that)."""
+        measured = None
+        try:
+            measured = self.driver.read()
+        except Exception as exc:  # noqa: BLE001 - fall back to the last frame sent
+            log.error("driver read after reconnection failed: %s", exc)
+        if measured is not None and (np.shape(measured) != self.position.shape
+                                     or not np.all(np.isfinite(measured))):
+            measured = None
+        state = np.clip(measured, self.lower, self.upper) if measured is not None \
+            else self.driver.last_sent()
+        if state is not None:
+            self.position = np.asarray(state, dtype=float).copy()
+        self.velocity[:] = 0.0
+        self._base_from = self.position.copy()
+        self.reconnections += 1
+        self.hold_reason = "driver fault cleared (reconnected): holding until the next gesture"
+        log.warning("driver reconnected; holding at the robot's %s state",
+                    "measured" if measured is not None else "last commanded")

@@ -20,6 +20,7 @@ import logging
 from dataclasses import dataclass, field
 
 from .dialogue import face_trajectory
+from .errors import GestureError
 from .rules import SPEAKER, SPEAKER_DIRECTION, Emotion, Gesture, Interaction, Person, location_to_angle
 
 log = logging.getLogger("rmdb.performer")
@@ -124,7 +125,10 @@ class Performer:
         face = face_trajectory(self.executor.robot, emotion, self.executor.config.rate_hz,
                                mouth=prepared.mouth if prepared is not None else None,
                                current=self.executor.position)
-        self.executor.play(face, "face")
+        try:
+            self.executor.play(face, "face")
+        except GestureError as exc:  # a faulted driver refuses motion; the voice still answers
+            perf.errors.append(f"face: {exc}")
         if prepared is not None:
             perf.speech_start_s = self.speech.start(prepared)   # cuts the old sentence: barge-in
         else:
@@ -149,7 +153,12 @@ class Performer:
                     perf.errors.append(f"{name}: {exc}")
                     log.error("gesture %s failed to synthesise: %s", name, exc)
                     continue
-                handle = self.executor.play(traj, layer)
+                try:
+                    handle = self.executor.play(traj, layer)
+                except GestureError as exc:  # e.g. the driver is faulted: nothing moves
+                    perf.errors.append(f"{name}: {exc}")
+                    log.error("gesture %s refused: %s", name, exc)
+                    break
                 entry["params"] = traj.params  # with the defaults filled in
                 t0 = await handle.wait_started()
                 if perf.first_setpoint_s is None:

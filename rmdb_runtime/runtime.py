@@ -26,6 +26,7 @@ from .clock import VirtualClock, make_clock
 from .config import Config
 from .control import ControlServer, RequestError
 from .dialogue import make_speech
+from .errors import DriverFaultError
 from .executor import Executor
 from .gesture_library import library_from_config
 from .keywords import extract_keywords
@@ -67,7 +68,8 @@ class Runtime:
         self.config = config
         self.robot = load_description(config.robot_description)
         self.clock = make_clock(config.clock)
-        self.driver = make_driver(config.driver_name, self.robot, config.driver, clock=self.clock)
+        self.driver = make_driver(config.driver_name, self.robot, config.driver, clock=self.clock,
+                                  rate_hz=config.executor.rate_hz)
         if isinstance(self.clock, VirtualClock) and config.executor.planner in ("thread", "process"):
             config.executor.planner = "inline"  # simulated time: plans take zero time, deterministically
         self.checker = SelfCollisionChecker(self.robot)
@@ -226,7 +228,10 @@ class Runtime:
             traj = Trajectory(GAZE_TRACK_NAME, channels, np.array([[values[n] for n in names]]),
                               self.config.executor.rate_hz, hold_end=True, approach_s=gc.approach_s,
                               params={"speaker": sid, "phi": g.gaze_yaw, "theta": g.gaze_pitch})
-            self.executor.play(traj, "gaze")
+            try:
+                self.executor.play(traj, "gaze")
+            except DriverFaultError:
+                continue  # holding until the driver reconnects; follow the speaker after that
             last_id, last_angles = sid, angles
 
     async def _speech_loop(self) -> None:
@@ -393,10 +398,16 @@ class Runtime:
         if not isinstance(params, dict):
             raise RequestError("bad_params", "'params' must be an object")
         layer = args.get("layer") or self.library.layer_of(name)
-        # synthesis off the loop: the executor keeps ticking meanwhile
-        traj = await self.clock.run_blocking(self.library.synthesize, name, params)
-        previous = self.executor.current()["layers"].get(layer)
-        handle = self.executor.play(traj, layer)
+        try:
+            if self.driver.state == "fault":  # refuse before synthesising: play() would too
+                raise DriverFaultError(f"driver fault ({self.driver.health().last_error}): "
+                                       f"holding; {name} refused until the driver reconnects")
+            # synthesis off the loop: the executor keeps ticking meanwhile
+            traj = await self.clock.run_blocking(self.library.synthesize, name, params)
+            previous = self.executor.current()["layers"].get(layer)
+            handle = self.executor.play(traj, layer)
+        except DriverFaultError as exc:
+            raise RequestError("driver_fault", str(exc)) from None
         result = {"gesture": traj.name, "layer": layer, "params": traj.params,
                   "duration_s": traj.duration_s + traj.approach_s, "replaces": previous,
                   "queued": handle.started_tick is None}

@@ -124,6 +124,20 @@ def random_poses(robot, n, seed=0):
     return np.random.default_rng(seed).uniform(robot.lower, robot.upper, (n, robot.n_channels))
 
 
+def reachable_poses(robot, n, seed=0, rate_hz=30.0, start=None):
+    """A random walk of n frames a driver may send in a row: each within the per-frame
+    velocity limit of the one before (the wire-level limit), starting at `start` or a
+    random pose."""
+    rng = np.random.default_rng(seed)
+    step = robot.velocity_limit / rate_hz
+    q = random_poses(robot, 1, seed)[0] if start is None else np.asarray(start, float)
+    out = []
+    for _ in range(n):
+        q = np.clip(q + rng.uniform(-step, step), robot.lower, robot.upper)
+        out.append(q)
+    return np.array(out)
+
+
 def _free_port():
     import socket as _s
 

@@ -9,7 +9,7 @@ from drivers import make_driver
 from drivers.calibration import load_channel_map
 from drivers import DEFAULT_CHANNEL_MAP
 
-from conftest import random_poses
+from conftest import random_poses, reachable_poses
 
 
 def _decode(robot, msgs, cmap):
@@ -30,7 +30,7 @@ def test_every_frame_decodes_to_the_commanded_values_at_30_hz(robot, channel):
     peer = can.Bus(interface="virtual", channel=channel)
     d = make_driver("can", robot, {"interface": "virtual", "channel": channel})
     d.open()
-    frames = random_poses(robot, 30, seed=2)
+    frames = reachable_poses(robot, 30, seed=2)
     received = []
 
     def listen():

@@ -7,7 +7,7 @@ import serial
 from drivers import DEFAULT_CHANNEL_MAP, make_driver
 from drivers.calibration import load_channel_map
 
-from conftest import random_poses
+from conftest import random_poses, reachable_poses
 
 
 def crc16_ccitt_false(data: bytes) -> int:
@@ -48,7 +48,7 @@ def test_loop_url_round_trip(robot):
     cmap = load_channel_map(DEFAULT_CHANNEL_MAP, robot)
     d = make_driver("serial", robot, {"url": "loop://"})
     d.open()
-    qs = random_poses(robot, 5, seed=4)
+    qs = reachable_poses(robot, 5, seed=4)
     for q in qs:
         assert d.write(q)
     frames = read_frames(d.port, 5)
@@ -65,8 +65,9 @@ def test_socat_pty_pair_frames_carry_crc_and_values(robot, socat_pair):
     far = serial.Serial(str(b), timeout=0.1)
     d = make_driver("serial", robot, {"url": str(a)})
     d.open()
-    qs = random_poses(robot, 30, seed=6)
-    qs[3] = robot.upper + 1.0  # out of limits: must arrive clamped
+    up = robot.upper
+    # out of limits at frame 3 (at the limit before it): must arrive clamped to the limit
+    qs = np.vstack([up, up, up, up + 1.0, reachable_poses(robot, 26, seed=6, start=up)])
     for q in qs:
         assert d.write(q)
     frames = read_frames(far, 30)
