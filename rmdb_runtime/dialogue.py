@@ -23,6 +23,7 @@ import wave
 from dataclasses import dataclass
 from pathlib import Path
 
+import numba
 import numpy as np
 
 from .motion.trajectory import Trajectory
@@ -44,6 +45,29 @@ FACE_CHANNELS = ["brow_l", "brow_r", "upper_lid_l", "upper_lid_r", "lower_lid_l"
                  "cheek_l", "cheek_r", "mouth_corner"]
 MOUTH_CHANNEL = "mouth_open"
 MOUTH_SPEED_SHARE = 0.6    # of the channel's velocity limit: headroom for the executor's hand-over blend
+# the longest sentence spoken at once (~6 min at a normal voice): the control socket's `say`
+# refuses longer ones, a rule's longer sentence is cut here with a logged note; it bounds the
+# work (synthesis, mouth, face) one utterance can put on the daemon
+MAX_SENTENCE_CHARS = 2000
+# mouths longer than this (frames, ~50 s at 30 Hz) build their face off the event loop
+FACE_INLINE_MAX_FRAMES = 1500
+
+
+def bounded_sentence(sentence: str) -> str:
+    """`sentence` cut to MAX_SENTENCE_CHARS (at a word boundary where there is one), logged."""
+    if len(sentence) <= MAX_SENTENCE_CHARS:
+        return sentence
+    cut = sentence[:MAX_SENTENCE_CHARS]
+    head = cut.rsplit(None, 1)[0] if " " in cut.strip() else cut
+    log.warning("sentence of %d characters cut to %d (MAX_SENTENCE_CHARS %d)",
+                len(sentence), len(head), MAX_SENTENCE_CHARS)
+    return head
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the mouth's rate limiter before the loop ticks:
+    the first call costs ~0.3-0.5 s."""
+    rate_limited(np.zeros(2), 0.1)
 
 
 @dataclass(frozen=True)
@@ -96,11 +120,27 @@ def face_trajectory(robot, emotion: Emotion, rate_hz: float, approach_s: float =
 
 def rate_limited(x: np.ndarray, max_step: float) -> np.ndarray:
     """The path that follows x as closely as a channel moving at most `max_step` per frame
-    can (the mouth's envelope changes faster than its actuator)."""
+    can (the mouth's envelope changes faster than its actuator). A sequential recurrence
+    (each step clamps the difference to the previous output), so a compiled kernel: the
+    pure-Python loop cost ~6 us a frame, 0.9 s for a 64 KB sentence."""
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    if x.size == 0:
+        return x.copy()
+    return _rate_limited_kernel(x, float(max_step))
+
+
+@numba.njit(cache=True, nogil=True)
+def _rate_limited_kernel(x, max_step):
     out = np.empty_like(x)
     out[0] = x[0]
-    for k in range(1, len(x)):
-        out[k] = out[k - 1] + np.clip(x[k] - out[k - 1], -max_step, max_step)
+    for k in range(1, x.size):
+        d = x[k] - out[k - 1]
+        # np.clip's order: the lower bound first, then the upper (NaN passes through)
+        if d < -max_step:
+            d = -max_step
+        if d > max_step:
+            d = max_step
+        out[k] = out[k - 1] + d
     return out
 
 
@@ -210,7 +250,8 @@ class EspeakSpeech(SilentSpeech):
 
     async def prepare(self, sentence: str, emotion: Emotion) -> PreparedSpeech:
         samples, rate = await self.synthesize(sentence, emotion)
-        mouth = mouth_envelope(samples, rate, self.rate_hz)
+        # one numpy reduction per frame: milliseconds for a long sentence, off the loop
+        mouth = await self.clock.run_blocking(mouth_envelope, samples, rate, self.rate_hz)
         return PreparedSpeech(sentence, emotion, len(samples) / rate, mouth, samples, rate)
 
     def start(self, prepared: PreparedSpeech) -> float:

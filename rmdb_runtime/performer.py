@@ -16,10 +16,12 @@ gestures and speech have ended.
 from __future__ import annotations
 
 import asyncio
+import functools
 import logging
 from dataclasses import dataclass, field
 
-from .dialogue import face_trajectory
+from . import dialogue
+from .dialogue import FACE_INLINE_MAX_FRAMES, bounded_sentence, face_trajectory
 from .rules import SPEAKER, SPEAKER_DIRECTION, Emotion, Gesture, Interaction, Person, location_to_angle
 
 log = logging.getLogger("rmdb.performer")
@@ -78,6 +80,7 @@ class Performer:
         self.parametric = parametric
         self._current: asyncio.Task | None = None
         self._handles: list = []
+        dialogue.warm_up()   # before the first tick, not inside the first sentence
 
     def busy(self) -> bool:
         return self._current is not None and not self._current.done()
@@ -112,13 +115,11 @@ class Performer:
         prepared = None
         if interaction.sentence:   # synthesised while the first gesture is being synthesised
             try:
-                prepared = await self.speech.prepare(interaction.sentence, emotion)
+                prepared = await self.speech.prepare(bounded_sentence(interaction.sentence), emotion)
             except Exception as exc:  # noqa: BLE001 - a voice that fails must not stop the motion
                 perf.errors.append(f"speech: {exc}")
                 log.error("speech failed: %s", exc)
-        face = face_trajectory(self.executor.robot, emotion, self.executor.config.rate_hz,
-                               mouth=prepared.mouth if prepared is not None else None,
-                               current=self.executor.position)
+        face = await self._face(emotion, prepared.mouth if prepared is not None else None)
         self.executor.play(face, "face")
         if prepared is not None:
             perf.speech_start_s = self.speech.start(prepared)   # cuts the old sentence: barge-in
@@ -126,6 +127,16 @@ class Performer:
             self.speech.cancel()
         await asyncio.shield(started)
         return perf
+
+    async def _face(self, emotion: Emotion, mouth):
+        """The face for this sentence; a long mouth's face is built in a worker thread (it is
+        O(frames) of numpy, ~1 ms per 10,000 frames) so the executor keeps ticking."""
+        build = functools.partial(face_trajectory, self.executor.robot, emotion,
+                                  self.executor.config.rate_hz, mouth=mouth,
+                                  current=self.executor.position.copy())
+        if mouth is not None and len(mouth) > FACE_INLINE_MAX_FRAMES:
+            return await self.clock.run_blocking(build)
+        return build()
 
     def _cancel_motion(self) -> None:
         if self._current is not None and not self._current.done():

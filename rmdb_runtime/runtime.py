@@ -25,7 +25,7 @@ from drivers import make_driver
 from .clock import VirtualClock, make_clock
 from .config import Config
 from .control import ControlServer, RequestError
-from .dialogue import make_speech
+from .dialogue import MAX_SENTENCE_CHARS, make_speech
 from .executor import Executor
 from .gesture_library import library_from_config
 from .keywords import extract_keywords
@@ -423,6 +423,8 @@ class Runtime:
         sentence = args.get("sentence")
         if not isinstance(sentence, str) or not sentence.strip():
             raise RequestError("bad_params", "'sentence' must be a non-empty string")
+        if len(sentence) > MAX_SENTENCE_CHARS:
+            raise RequestError("bad_params", f"'sentence' has {len(sentence)} characters; at most {MAX_SENTENCE_CHARS}")
         name = str(args.get("emotion", "NORMAL")).upper()
         if name not in Emotion.__members__:
             raise RequestError("bad_params", f"'emotion' must be one of {', '.join(Emotion.__members__)}")

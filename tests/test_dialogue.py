@@ -1,7 +1,9 @@
 """Speech output: espeak-ng voices per emotion, the mouth envelope, barge-in, and the face."""
 
 import asyncio
+import logging
 import shutil
+import time
 import wave
 
 import numpy as np
@@ -9,12 +11,14 @@ import pytest
 
 from rmdb_runtime.clock import MonotonicClock
 from rmdb_runtime.config import load_config
+from rmdb_runtime.control import RequestError
 from rmdb_runtime.dialogue import (
-    EspeakSpeech, SilentSpeech, face_trajectory, mouth_envelope)
-from rmdb_runtime.rules import Emotion
+    MAX_SENTENCE_CHARS, EspeakSpeech, SilentSpeech, bounded_sentence, face_trajectory,
+    mouth_envelope, rate_limited)
+from rmdb_runtime.rules import Emotion, Interaction
 from rmdb_runtime.runtime import Runtime
 
-from conftest import rmdb, write_config
+from conftest import rmdb, start_runtime, stop_runtime, write_config
 
 needs_espeak = pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng not installed (.ci/run installs it)")
 SENTENCE = "Hello, my name is Actroid. The bathroom is over there, on your left."
@@ -135,3 +139,90 @@ def test_rmdb_say_talks_to_the_daemon(daemon):
     assert r.returncode == 0, r.stderr
     r = rmdb("--config", str(cfg), "say", "Nice to meet you", "--emotion", "furious")
     assert r.returncode == 2
+
+
+def _rate_limited_python(x, max_step):
+    """The pure-Python recurrence rate_limited replaced (the reference it must equal)."""
+    out = np.empty_like(x)
+    out[0] = x[0]
+    for k in range(1, len(x)):
+        out[k] = out[k - 1] + np.clip(x[k] - out[k - 1], -max_step, max_step)
+    return out
+
+
+def test_rate_limited_equals_the_python_recurrence_bit_for_bit_on_random_inputs():
+    rng = np.random.default_rng(13)
+    for trial in range(200):
+        n = int(rng.integers(1, 400))
+        x = rng.normal(0.0, rng.uniform(0.01, 3.0), n) + (rng.uniform(-1, 1) if trial % 2 else 0.0)
+        if trial % 7 == 0:
+            x[rng.integers(0, n)] = np.nan       # a NaN passes through as np.clip passes it
+        step = float(rng.choice([0.0, 1e-9, rng.uniform(0.001, 0.5), 10.0]))
+        assert np.array_equal(rate_limited(x, step), _rate_limited_python(x, step), equal_nan=True), trial
+    assert rate_limited(np.array([]), 0.1).size == 0
+
+
+def test_rate_limited_of_a_64_kb_sentence_takes_milliseconds_not_a_second():
+    x = np.random.default_rng(0).uniform(size=160_000)     # ~64 KB of text at 2.5 words/s
+    rate_limited(x[:2], 0.05)                               # compiled (or cached) once
+    t0 = time.perf_counter()
+    rate_limited(x, 0.05)
+    assert time.perf_counter() - t0 < 0.02                  # the Python loop took ~0.9 s
+
+
+def test_a_rule_sentence_over_the_limit_is_cut_at_a_word_with_a_logged_note(caplog):
+    long = "word " * (MAX_SENTENCE_CHARS // 2)
+    with caplog.at_level(logging.WARNING, "rmdb.dialogue"):
+        cut = bounded_sentence(long)
+    assert len(cut) <= MAX_SENTENCE_CHARS and cut.endswith("word") and long.startswith(cut)
+    assert "cut to" in caplog.text and str(len(long)) in caplog.text
+    assert bounded_sentence("Hello there") == "Hello there"
+
+
+def test_say_of_64_kb_is_refused_clearly_and_the_executor_misses_no_tick(tmp_path):
+    """Virtual clock: the refusal and a rule's 64 KB sentence (cut) leave the ticks alone."""
+    cfg = write_config(tmp_path, clock="virtual")
+    text = "word " * (64 * 1024 // 5)
+
+    async def main():
+        rt, task = await start_runtime(cfg)
+        try:
+            with pytest.raises(RequestError, match=f"at most {MAX_SENTENCE_CHARS}"):
+                await rt._say({"sentence": text})
+            perf = await rt.performer.perform(Interaction([], text, Emotion.NORMAL), None)
+            spoken = rt.speech.spoken[-1][2]
+            return perf, spoken, rt.executor.status()
+        finally:
+            await stop_runtime(rt, task)
+
+    perf, spoken, st = asyncio.run(main())
+    assert not perf.errors and perf.speech_start_s is not None
+    assert len(spoken) <= MAX_SENTENCE_CHARS
+    assert st["missed"] == 0
+
+
+@pytest.mark.realclock
+def test_a_64_kb_sentence_on_the_real_clock_costs_no_missed_tick(tmp_path):
+    """Real clock, in process: the kernel, the bound and the off-loop face together (on main
+    this cost 27-55 missed ticks and 1.8 s of lateness)."""
+    cfg = write_config(tmp_path, **{"executor.planner": "inline"})
+    text = "word " * (64 * 1024 // 5)
+
+    async def main():
+        rt = Runtime(load_config(cfg))
+        task = asyncio.create_task(rt.run())
+        while rt.control.server is None:
+            await asyncio.sleep(0.02)
+        await asyncio.sleep(0.3)
+        m0 = rt.executor.status()["missed"]
+        with pytest.raises(RequestError):
+            await rt._say({"sentence": text})
+        await rt.performer.perform(Interaction([], text, Emotion.JOYFUL), None)
+        await rt._say({"sentence": text[:MAX_SENTENCE_CHARS]})
+        await asyncio.sleep(0.3)
+        missed = rt.executor.status()["missed"] - m0
+        rt._shutdown.set()
+        assert await asyncio.wait_for(task, 60) == 0
+        return missed
+
+    assert asyncio.run(main()) <= 1     # a shared 2-core machine may lose one to another process
