@@ -242,6 +242,11 @@ def cmd_status(args) -> int:
     print(f"ticks {ex['ticks']} at {ex['rate_hz']:g} Hz, {ex['missed']} missed; lateness p50 "
           f"{ex['lateness_ms']['p50']:.2f} ms p99 {ex['lateness_ms']['p99']:.2f} ms; compute p99 "
           f"{ex['compute_ms']['p99']:.3f} ms; {ex['clamped_ticks']} clamped ticks")
+    il = st.get("interaction_log")
+    if il:
+        print(f"interaction log {il['path'] or '(off)'}: {il['written']} written, {il['pending']} waiting, "
+              f"{il['failed_writes']} failed writes, {il['dropped']} dropped"
+              + (f", last error: {il['last_error']}" if il["last_error"] else ""))
     return 0
 
 

@@ -28,6 +28,7 @@ from .control import ControlServer, RequestError
 from .dialogue import MAX_SENTENCE_CHARS, make_speech
 from .executor import Executor
 from .gesture_library import library_from_config
+from .interaction_log import InteractionLog
 from .keywords import extract_keywords
 from .kv import KVError, open_store
 from .performer import Performer
@@ -35,7 +36,7 @@ from .motion.transition import TransitionPlanner
 from .robot import load_description
 from .robot.collision import SelfCollisionChecker
 from .rules import Person, RuleSet
-from .selector import Event, InteractionLog, Selector
+from .selector import Event, Selector
 
 log = logging.getLogger("rmdb.runtime")
 
@@ -172,6 +173,7 @@ class Runtime:
             self.driver.close()
             self.executor.close()
             await self.kv.close()
+            self.interaction_log.close()
             for sig in (signal.SIGTERM, signal.SIGINT):
                 loop.remove_signal_handler(sig)
         s = self.executor.status()
@@ -352,6 +354,7 @@ class Runtime:
             "gestures": len(self.library.names()),
             "control": {"requests": self.control.requests, "errors": self.control.errors},
             "rss_mb": _rss_mb(),
+            "interaction_log": self.interaction_log.status(),
             "clock": "virtual" if isinstance(self.clock, VirtualClock) else "real",
             "sensors": {
                 "camera": self.camera.status() if self.camera else {"backend": self.config.camera.backend},

@@ -1,22 +1,19 @@
-"""The episode-rule selector loop (thesis Fig. 5.2) and the interaction log.
+"""The episode-rule selector loop (thesis Fig. 5.2).
 
 For every event: a KV snapshot, every precondition on it, the argmax, perform, then the
 posteffect. Posteffect writes commit in one transaction that first re-reads the keys the
 chosen rule read: if another robot or component changed one since the snapshot, the
 posteffect is dropped and logged (optimistic concurrency), never half-applied.
 
-Each interaction becomes one JSON line in the interaction log, the record experiments are
-computed from (thesis 6.1-6.2).
+Each interaction becomes one record in the interaction log (interaction_log.py).
 """
 
 from __future__ import annotations
 
-import json
 import logging
-import os
 from dataclasses import dataclass, field
-from pathlib import Path
 
+from .interaction_log import InteractionLog  # re-exported too: it lived here before
 from .kv import ConflictError, KVError, KVStore
 from .rules import Context, Person, RuleSet, Snapshot, rule_error, rule_name, select
 
@@ -32,27 +29,6 @@ class Event:
     speaker: Person | None = None
     people: tuple[Person, ...] = ()
     newcomer: Person | None = None
-
-
-class InteractionLog:
-    """Append-only JSON lines; each line is written whole and flushed (a crash loses at most
-    the line being written, never earlier ones)."""
-
-    def __init__(self, path: str | Path | None):
-        self.path = Path(path) if path else None
-        self.records: list[dict] = []  # the last few, for status and tests
-        if self.path:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-
-    def write(self, record: dict) -> None:
-        self.records = (self.records + [record])[-100:]
-        if self.path is None:
-            return
-        line = json.dumps(record, sort_keys=True) + "\n"
-        with open(self.path, "a", encoding="utf-8") as fh:
-            fh.write(line)
-            fh.flush()
-            os.fsync(fh.fileno())
 
 
 class Selector:
