@@ -25,10 +25,11 @@ from drivers import make_driver
 from .clock import VirtualClock, make_clock
 from .config import Config
 from .control import ControlServer, RequestError
-from .dialogue import make_speech
+from .dialogue import MAX_SENTENCE_CHARS, make_speech
 from .errors import DriverFaultError
 from .executor import Executor
 from .gesture_library import library_from_config
+from .interaction_log import InteractionLog
 from .keywords import extract_keywords
 from .kv import KVError, open_store
 from .performer import Performer
@@ -36,7 +37,7 @@ from .motion.transition import TransitionPlanner
 from .robot import load_description
 from .robot.collision import SelfCollisionChecker
 from .rules import Person, RuleSet
-from .selector import Event, InteractionLog, Selector
+from .selector import Event, Selector
 
 log = logging.getLogger("rmdb.runtime")
 
@@ -178,6 +179,7 @@ class Runtime:
             self.driver.close()
             self.executor.close()
             await self.kv.close()
+            self.interaction_log.close()
             for sig in (signal.SIGTERM, signal.SIGINT):
                 loop.remove_signal_handler(sig)
         s = self.executor.status()
@@ -376,6 +378,7 @@ class Runtime:
             "gestures": len(self.library.names()),
             "control": {"requests": self.control.requests, "errors": self.control.errors},
             "rss_mb": _rss_mb(),
+            "interaction_log": self.interaction_log.status(),
             "clock": "virtual" if isinstance(self.clock, VirtualClock) else "real",
             "sensors": {
                 "camera": self.camera.status() if self.camera else {"backend": self.config.camera.backend},
@@ -452,6 +455,8 @@ class Runtime:
         sentence = args.get("sentence")
         if not isinstance(sentence, str) or not sentence.strip():
             raise RequestError("bad_params", "'sentence' must be a non-empty string")
+        if len(sentence) > MAX_SENTENCE_CHARS:
+            raise RequestError("bad_params", f"'sentence' has {len(sentence)} characters; at most {MAX_SENTENCE_CHARS}")
         name = str(args.get("emotion", "NORMAL")).upper()
         if name not in Emotion.__members__:
             raise RequestError("bad_params", f"'emotion' must be one of {', '.join(Emotion.__members__)}")
