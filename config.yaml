@@ -56,6 +56,7 @@ driver:
 control:
   socket_path: ~/.cache/rmdb/control.sock   # Unix socket, mode 0600
   max_line_bytes: 65536       # longer request lines are rejected with an error reply
+  idle_timeout_s: 60          # a connection silent this long (or half-open) is closed
 
 gestures:
   directory: database/gestures  # every gesture's declaration (layer, parameters) and keyframes

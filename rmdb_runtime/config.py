@@ -6,22 +6,24 @@ Relative paths are resolved against the directory of the config file.
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
-
 from .errors import ConfigError
 from .executor import LAYER_PARTS, ExecutorConfig
+from .yamlio import MAX_YAML_BYTES, YamlDocument, format_key_path, load_strict_yaml
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_CONFIG = REPO_ROOT / "config.yaml"
 
+MAX_CONFIG_BYTES = MAX_YAML_BYTES   # a config is a few KB; more is a mistake or an attack
 DRIVERS = ("mock", "can", "serial")
 LOG_LEVELS = ("DEBUG", "INFO", "WARNING", "ERROR")
 
-# key -> (type, default, check) per section; a check returns an error message or None
+# key -> (type, default, check) per section; a check returns None, an error message, or
+# (sub-keys, message) for an error at a leaf inside the value (a list item, a mapping entry)
 _positive = (lambda v: None if v > 0 else "must be positive")
 _non_negative = (lambda v: None if v >= 0 else "must not be negative")
 
@@ -31,9 +33,7 @@ EXECUTOR_SCHEMA = {
     "handback_s": (float, 0.5, _positive),
     "shutdown_ease_s": (float, 2.0, _non_negative),
     "interruptible": (bool, True, None),
-    "layers": (list, ["gaze", "gesture", "face"],
-               lambda v: None if v and all(x in LAYER_PARTS for x in v) and len(set(v)) == len(v)
-               else f"must list distinct layers from {sorted(LAYER_PARTS)}"),
+    "layers": (list, ["gaze", "gesture", "face"], lambda v: _layers_check(v)),
     "stats_window_ticks": (int, 9000, _positive),
     "clamp_log_interval_s": (float, 5.0, _non_negative),
     "planner": (str, "process", lambda v: None if v in ("process", "thread", "inline", "blend")
@@ -79,6 +79,7 @@ SERIAL_SCHEMA = {
 CONTROL_SCHEMA = {
     "socket_path": (str, "~/.cache/rmdb/control.sock", None),
     "max_line_bytes": (int, 65536, lambda v: None if v >= 1024 else "must be at least 1024"),
+    "idle_timeout_s": (float, 60.0, _positive),   # a silent or half-open connection is closed
 }
 
 
@@ -90,20 +91,39 @@ KV_SCHEMA = {
 }
 
 
+def _is_number(c) -> bool:
+    return isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c)
+
+
+def _strings_check(what: str):
+    """Every item a non-empty string; the error names the item."""
+    def check(v):
+        for i, n in enumerate(v):
+            if not (isinstance(n, str) and n):
+                return (i,), f"expected {what} (a non-empty string)"
+        return None
+    return check
+
+
+def _layers_check(v):
+    bad = _strings_check("a layer name")(v)
+    if bad:
+        return bad
+    if v and all(x in LAYER_PARTS for x in v) and len(set(v)) == len(v):
+        return None
+    return f"must list distinct layers from {sorted(LAYER_PARTS)}"
+
+
 def _locations_check(v):
-    if not isinstance(v, dict):
-        return "must map names to [x, y, z]"
     for name, loc in v.items():
-        if not (isinstance(loc, list) and len(loc) == 3
-                and all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in loc)):
-            return f"{name}: expected [x, y, z] in metres"
+        if not isinstance(name, str) or not name:
+            return (str(name),), "location names must be non-empty strings"
+        if not (isinstance(loc, list) and len(loc) == 3 and all(_is_number(c) for c in loc)):
+            return (name,), "expected [x, y, z] in metres (finite numbers)"
     return None
 
 
-def _names_check(v):
-    if not all(isinstance(n, str) and n for n in v):
-        return "expected a list of gesture names"
-    return None
+_names_check = _strings_check("a gesture name")
 
 
 GESTURES_SCHEMA = {
@@ -128,16 +148,16 @@ def _hsv_ranges_check(v):
     if not isinstance(v, dict) or not v:
         return "must map colour names to [h_lo, s_lo, v_lo, h_hi, s_hi, v_hi]"
     for name, r in v.items():
-        if not (isinstance(r, list) and len(r) == 6 and all(isinstance(c, int) and 0 <= c <= 255 for c in r)):
-            return f"{name}: expected six integers 0-255 (OpenCV HSV: hue 0-179)"
+        if not (isinstance(r, list) and len(r) == 6
+                and all(isinstance(c, int) and not isinstance(c, bool) and 0 <= c <= 255 for c in r)):
+            return (str(name),), "expected six integers 0-255 (OpenCV HSV: hue 0-179)"
     return None
 
 
 def _vec_check(n):
     def check(v):
-        if not (isinstance(v, list) and len(v) == n
-                and all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in v)):
-            return f"expected a list of {n} numbers"
+        if not (isinstance(v, list) and len(v) == n and all(_is_number(c) for c in v)):
+            return f"expected a list of {n} finite numbers"
         return None
     return check
 
@@ -150,7 +170,7 @@ SPEECH_SCHEMA = {
     "vad_window_s": (float, 0.3, _positive),
     "vad_ratio": (float, 0.9, lambda v: None if 0 < v < 1 else "must be within (0, 1)"),
     "vad_mode": (int, 1, lambda v: None if 0 <= v <= 3 else "must be 0-3"),
-    "names": (list, [], None),                # words scored as names (Table 5.1: 100)
+    "names": (list, [], _strings_check("a name")),   # words scored as names (Table 5.1: 100)
 }
 GAZE_SCHEMA = {
     "track_speaker": (bool, True, None),      # the gaze layer follows whoever speaks
@@ -278,6 +298,7 @@ class CameraConfig:
 class ControlConfig:
     socket_path: Path
     max_line_bytes: int = 65536
+    idle_timeout_s: float = 60.0
 
 
 @dataclass
@@ -309,37 +330,15 @@ class Config:
         return self.driver_options[self.driver_name]
 
 
-def _key_lines(text: str) -> dict[tuple[str, ...], int]:
-    """1-based line of every mapping key, by its path (for error messages)."""
-    lines: dict[tuple[str, ...], int] = {}
-
-    def walk(node, path):
-        if isinstance(node, yaml.MappingNode):
-            for k, v in node.value:
-                key = path + (str(k.value),)
-                lines[key] = k.start_mark.line + 1
-                walk(v, key)
-
-    try:
-        walk(yaml.compose(text), ())
-    except yaml.YAMLError:
-        pass
-    return lines
-
-
 class _Validator:
-    def __init__(self, path: Path, text: str):
-        self.path = path
-        self.lines = _key_lines(text)
+    def __init__(self, doc: YamlDocument):
+        self.path = doc.path
+        self.doc = doc
 
-    def error(self, keys: tuple[str, ...], msg: str) -> ConfigError:
-        line = None
-        for n in range(len(keys), 0, -1):
-            line = self.lines.get(keys[:n])
-            if line:
-                break
+    def error(self, keys: tuple, msg: str) -> ConfigError:
+        line = self.doc.line(keys)
         where = f"{self.path}:{line}" if line else str(self.path)
-        return ConfigError(f"{where}: key '{'.'.join(keys)}': {msg}")
+        return ConfigError(f"{where}: key '{format_key_path(keys)}': {msg}")
 
     def section(self, doc: dict, keys: tuple[str, ...], schema: dict) -> dict:
         block = doc.get(keys[-1]) if keys else doc
@@ -382,6 +381,12 @@ class _Validator:
             if not isinstance(v, dict):
                 raise self.error(keys, f"expected a mapping, got {v!r}")
         if check is not None and (msg := check(v)):
+            if isinstance(msg, tuple):  # an error at a leaf inside the value
+                sub, msg = msg
+                leaf = v
+                for k in sub:
+                    leaf = leaf[k]
+                raise self.error(tuple(keys) + tuple(sub), f"{msg}, got {leaf!r}")
             raise self.error(keys, f"{msg} (got {v!r})")
         return v
 
@@ -396,21 +401,13 @@ def _resolve(base: Path, p: str | None) -> Path | None:
 def load_config(path: str | os.PathLike | None = None, driver: str | None = None) -> Config:
     """Load and validate a config file (default: the shipped config.yaml)."""
     path = Path(path) if path is not None else DEFAULT_CONFIG
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read config: {exc.strerror or exc}") from None
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f"{path}:{mark.line + 1}" if mark else str(path)
-        raise ConfigError(f"{where}: not valid YAML: {getattr(exc, 'problem', exc)}") from None
+    parsed = load_strict_yaml(path, "config", ConfigError, max_bytes=MAX_CONFIG_BYTES)
+    doc = parsed.data
     if doc is None:
         doc = {}
     if not isinstance(doc, dict):
         raise ConfigError(f"{path}: expected a mapping at the top level")
-    v = _Validator(path, text)
+    v = _Validator(parsed)
     known = {"robot", "clock", "executor", "driver", "control", "gestures", "logging", "kv", "rules",
              "transition", "speech", "camera", "tts", "gaze"}
     for k in doc:
@@ -484,7 +481,8 @@ def load_config(path: str | os.PathLike | None = None, driver: str | None = None
         executor=ExecutorConfig(**ex),
         driver_name=name,
         driver_options=options,
-        control=ControlConfig(_resolve(base, control["socket_path"]), control["max_line_bytes"]),
+        control=ControlConfig(_resolve(base, control["socket_path"]), control["max_line_bytes"],
+                              control["idle_timeout_s"]),
         gestures_directory=_resolve(base, gestures["directory"]),
         gestures_database=_resolve(base, gestures["database"]),
         gesture_correction=tuple(n.upper() for n in (gestures["correction"] or ())),

@@ -105,7 +105,7 @@ class Runtime:
             "person": self._person,
             "say": self._say,
             "rules": self._rules_status,
-        }, config.control.max_line_bytes)
+        }, config.control.max_line_bytes, idle_timeout_s=config.control.idle_timeout_s)
         self.clock_speed = 1.0  # virtual clock only: how much faster than real time
         self.started_s = time.monotonic()
         self._shutdown = asyncio.Event()

@@ -14,17 +14,18 @@ A scenario is a YAML file:
       - {t: 12.0, move: bob, to: [-0.4, 1.2, 1.2]}
       - {t: 20.0, leave: amy}
 
-Errors name the file and line of the offending event.
+Errors name the file and line of the offending event. The file is read strictly
+(yamlio.load_strict_yaml): bounded size, no anchors or aliases, no duplicate keys.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import yaml
-
 from .errors import RmdbError
+from .yamlio import load_strict_yaml
 
 ACTIONS = ("arrive", "say", "move", "leave")
 
@@ -53,44 +54,41 @@ class Scenario:
     path: str = ""
 
 
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
 def _vec3(v, where):
-    if not (isinstance(v, list) and len(v) == 3 and all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in v)):
-        raise ScenarioError(f"{where}: expected [x, y, z] in metres, got {v!r}")
+    if not (isinstance(v, list) and len(v) == 3 and all(_number(c) for c in v)):
+        raise ScenarioError(f"{where}: expected [x, y, z] in metres (finite numbers), got {v!r}")
     return tuple(float(c) for c in v)
 
 
 def load_scenario(path: str | Path) -> Scenario:
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read scenario: {exc.strerror or exc}") from None
-    try:
-        node = yaml.compose(text)
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f"{path}: not valid YAML: {exc}") from None
+    parsed = load_strict_yaml(path, "scenario", ScenarioError)
+    doc = parsed.data
     if not isinstance(doc, dict):
         raise ScenarioError(f"{path}: a scenario is a mapping with 'events'")
     unknown = set(doc) - {"name", "description", "duration_s", "events"}
     if unknown:
-        raise ScenarioError(f"{path}: unknown keys {sorted(unknown)} (known: name, description, duration_s, events)")
+        raise ScenarioError(f"{path}: unknown keys {sorted(map(str, unknown))} "
+                            f"(known: name, description, duration_s, events)")
+    for key in ("name", "description"):
+        if key in doc and not isinstance(doc[key], str):
+            raise ScenarioError(f"{path}:{parsed.line((key,))}: '{key}' must be text, got {doc[key]!r}")
     events_raw = doc.get("events")
     if not isinstance(events_raw, list) or not events_raw:
         raise ScenarioError(f"{path}: 'events' must be a non-empty list")
-    lines = []
-    for k, v in node.value:
-        if k.value == "events" and isinstance(v, yaml.SequenceNode):
-            lines = [item.start_mark.line + 1 for item in v.value]
     events, people, last_t = [], set(), 0.0
     for n, raw in enumerate(events_raw):
-        line = lines[n] if n < len(lines) else 0
+        line = parsed.line(("events", n)) or 0
         where = f"{path}:{line}: event {n + 1}"
         if not isinstance(raw, dict):
             raise ScenarioError(f"{where}: expected a mapping such as {{t: 1.0, say: ..., by: ...}}")
         t = raw.get("t")
-        if not isinstance(t, (int, float)) or isinstance(t, bool) or t < 0:
-            raise ScenarioError(f"{where}: 't' must be a number of seconds >= 0")
+        if not _number(t) or t < 0:
+            raise ScenarioError(f"{where}: 't' must be a finite number of seconds >= 0")
         if t < last_t:
             raise ScenarioError(f"{where}: t = {t} comes before the previous event's {last_t}")
         last_t = float(t)
@@ -100,7 +98,7 @@ def load_scenario(path: str | Path) -> Scenario:
         act = acts[0]
         extra = set(raw) - {"t", act, "at", "to", "by", "heard"}
         if extra:
-            raise ScenarioError(f"{where}: unknown keys {sorted(extra)}")
+            raise ScenarioError(f"{where}: unknown keys {sorted(map(str, extra))}")
         if act == "say":
             sentence, by = raw["say"], raw.get("by")
             if not isinstance(sentence, str) or not sentence.strip():
@@ -130,6 +128,6 @@ def load_scenario(path: str | Path) -> Scenario:
             people.discard(pid)
             events.append(ScenarioEvent(float(t), act, pid, line=line))
     duration = doc.get("duration_s", last_t + 8.0)
-    if not isinstance(duration, (int, float)) or duration < last_t:
+    if not _number(duration) or duration < last_t:
         raise ScenarioError(f"{path}: 'duration_s' must be a number no earlier than the last event ({last_t} s)")
     return Scenario(str(doc.get("name", path.stem)), str(doc.get("description", "")), float(duration), events, str(path))

@@ -9,11 +9,25 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from hypothesis import settings as hypothesis_settings
+from hypothesis.configuration import set_hypothesis_home_dir
+from hypothesis.database import DirectoryBasedExampleDatabase
 
 from rmdb_runtime.robot import DEFAULT_DESCRIPTION, load_description
 from rmdb_runtime.robot.collision import SelfCollisionChecker
 
 REPO = Path(__file__).resolve().parents[1]
+
+# Hypothesis never writes into the checkout: its storage lives in the user's cache. Under CI
+# (CI or RMDB_CI set; tools/run-tests sets RMDB_CI) it is derandomized with no example
+# database, so a run is reproducible and a failure found once does not replay forever; a
+# developer's runs stay random and keep their examples in the cache.
+HYPOTHESIS_HOME = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "rmdb" / "hypothesis"
+set_hypothesis_home_dir(HYPOTHESIS_HOME)
+hypothesis_settings.register_profile("ci", derandomize=True, database=None)
+hypothesis_settings.register_profile("dev", database=DirectoryBasedExampleDatabase(HYPOTHESIS_HOME / "examples"))
+hypothesis_settings.load_profile(os.environ.get("RMDB_HYPOTHESIS_PROFILE")
+                                 or ("ci" if os.environ.get("CI") or os.environ.get("RMDB_CI") else "dev"))
 
 
 @pytest.fixture(scope="session")
