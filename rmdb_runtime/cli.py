@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import math
 import os
 import sys
 from pathlib import Path
@@ -60,10 +61,17 @@ def _emit_json(obj, dest: str) -> None:
         print(f"wrote {dest}", file=sys.stderr)
 
 
-def _call(args, cmd: str, payload: dict | None = None) -> dict:
+REQUEST_TIMEOUT_S = 10.0     # a daemon that answers nothing in this long is reported as hung
+WAIT_TIMEOUT_S = 120.0       # ... unless the request waits for a gesture or an interaction
+
+
+def _call(args, cmd: str, payload: dict | None = None, waits: bool = False) -> dict:
+    """One request to the daemon; every failure is one clear line (NoDaemonError: exit 3,
+    RmdbError: exit 1), never a traceback."""
     from .control import request
 
-    reply = request(_socket_path(args), cmd, payload)
+    timeout_s = getattr(args, "timeout", None) or (WAIT_TIMEOUT_S if waits else REQUEST_TIMEOUT_S)
+    reply = request(_socket_path(args), cmd, payload, timeout_s=timeout_s)
     if not reply.get("ok"):
         err = reply.get("error", {})
         raise RmdbError(f"daemon refused {cmd}: {err.get('message')} ({err.get('code')})")
@@ -111,7 +119,7 @@ def cmd_gesture(args) -> int:
             return EXIT_USAGE
         params[key] = _parse_value(value)
     result = _call(args, "gesture", {"name": args.name, "params": params, "wait": args.wait,
-                                     "layer": args.layer})
+                                     "layer": args.layer}, waits=bool(args.wait))
     if args.json:
         _emit_json(result, args.json)
     else:
@@ -126,8 +134,8 @@ def _triple(text: str) -> list[float]:
         values = [float(v) for v in text.split(",")]
     except ValueError:
         values = []
-    if len(values) != 3:
-        raise RmdbError(f"expected x,y,z in metres, got {text!r}")
+    if len(values) != 3 or not all(math.isfinite(v) for v in values):
+        raise RmdbError(f"expected x,y,z in metres (finite numbers), got {text!r}")
     return values
 
 
@@ -135,7 +143,7 @@ def cmd_hear(args) -> int:
     payload = {"sentence": args.sentence, "speaker": args.speaker}
     if args.speaker_at:
         payload["speaker_at"] = _triple(args.speaker_at)
-    rec = _call(args, "hear", payload)
+    rec = _call(args, "hear", payload, waits=True)
     if args.json:
         _emit_json(rec, args.json)
         return 0
@@ -176,7 +184,7 @@ def cmd_rules(args) -> int:
 
 
 def cmd_say(args) -> int:
-    reply = _call(args, "say", {"sentence": args.sentence, "emotion": args.emotion})
+    reply = _call(args, "say", {"sentence": args.sentence, "emotion": args.emotion}, waits=True)
     if reply.get("errors"):
         raise RmdbError(f"speech failed: {'; '.join(reply['errors'])}")
     print(f"speaking ({args.emotion.lower()})")
@@ -489,6 +497,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="rmdb", description="rmdb-runtime: android gesture runtime")
     p.add_argument("--config", help="config file (default: $RMDB_CONFIG or the shipped config.yaml)")
     p.add_argument("--socket", help="control socket path (overrides the config)")
+    p.add_argument("--timeout", type=float, metavar="S",
+                   help=f"seconds to wait for the daemon's reply (default {REQUEST_TIMEOUT_S:g}; "
+                        f"{WAIT_TIMEOUT_S:g} for requests that wait)")
     sub = p.add_subparsers(dest="cmd", required=True)
 
     r = sub.add_parser("run", help="run the daemon")

@@ -6,7 +6,10 @@ Reply:    {"id": 7, "ok": true, "result": {...}}
 
 Error codes: bad_json, bad_request, unknown_command, bad_params, too_long, internal.
 Whatever arrives, the connection gets an error reply and the daemon keeps running; a line
-longer than max_line_bytes is answered with too_long and skipped up to its newline.
+longer than max_line_bytes is answered with too_long and skipped up to its newline. Requests
+are parsed strictly and replies written strictly (wire.py: finite numbers, bounded integers
+and nesting). A connection that sends nothing (or will not read its replies) for
+idle_timeout_s is closed: a half-open peer never holds a task and a buffer for good.
 """
 
 from __future__ import annotations
@@ -21,18 +24,15 @@ from pathlib import Path
 from typing import Awaitable, Callable
 
 from .errors import RmdbError
+from .wire import WireError, dumps_strict, parse_request_line
 
 log = logging.getLogger("rmdb.control")
 
 Handler = Callable[[dict], Awaitable[object]]
 
-
-class RequestError(RmdbError):
-    """A request the daemon understood but refuses; `code` goes into the reply."""
-
-    def __init__(self, code: str, message: str):
-        super().__init__(message)
-        self.code = code
+# A request the daemon understood but refuses; `code` goes into the reply. One class with the
+# wire checks, so a handler's field check and the parser's refusal reply alike.
+RequestError = WireError
 
 
 class NoDaemonError(RmdbError):
@@ -40,10 +40,13 @@ class NoDaemonError(RmdbError):
 
 
 class ControlServer:
-    def __init__(self, path: Path, handlers: dict[str, Handler], max_line_bytes: int = 65536):
+    def __init__(self, path: Path, handlers: dict[str, Handler], max_line_bytes: int = 65536,
+                 idle_timeout_s: float = 60.0):
         self.path = Path(path)
         self.handlers = handlers
         self.max_line_bytes = max_line_bytes
+        self.idle_timeout_s = idle_timeout_s
+        self.idle_closed = 0
         self.server: asyncio.AbstractServer | None = None
         self.requests = 0
         self.errors = 0
@@ -85,7 +88,12 @@ class ControlServer:
         discarding = False
         try:
             while True:
-                chunk = await reader.read(65536)
+                try:
+                    chunk = await asyncio.wait_for(reader.read(65536), self.idle_timeout_s)
+                except TimeoutError:
+                    self.idle_closed += 1
+                    log.info("control connection idle for %.0f s; closed", self.idle_timeout_s)
+                    break
                 if not chunk:
                     break
                 buf += chunk
@@ -111,6 +119,9 @@ class ControlServer:
                         await self._reply(writer, await self.handle_line(line))
         except (ConnectionError, asyncio.IncompleteReadError):
             pass
+        except TimeoutError:  # a peer that does not read its replies
+            self.idle_closed += 1
+            log.info("control connection did not read its reply for %.0f s; closed", self.idle_timeout_s)
         finally:
             self._connections.discard(task)
             writer.close()
@@ -118,16 +129,16 @@ class ControlServer:
                 await writer.wait_closed()
 
     async def _reply(self, writer: asyncio.StreamWriter, reply: dict) -> None:
-        writer.write(json.dumps(reply, default=_jsonable).encode() + b"\n")
-        await writer.drain()
+        writer.write(dumps_strict(reply).encode() + b"\n")
+        await asyncio.wait_for(writer.drain(), self.idle_timeout_s)
 
     async def handle_line(self, line: bytes) -> dict:
         self.requests += 1
         try:
-            req = json.loads(line.decode("utf-8"))
-        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
+            req = parse_request_line(line)
+        except WireError as exc:
             self.errors += 1
-            return _error(None, "bad_json", f"not a JSON line: {exc}")
+            return _error(None, exc.code, str(exc))
         if not isinstance(req, dict):
             self.errors += 1
             return _error(None, "bad_request", "a request must be a JSON object")
@@ -165,13 +176,6 @@ def _error(rid, code: str, message: str) -> dict:
     return {"id": rid, "ok": False, "error": {"code": code, "message": message}}
 
 
-def _jsonable(obj):
-    tolist = getattr(obj, "tolist", None)
-    if tolist is not None:
-        return tolist()
-    return str(obj)
-
-
 def _is_live(path: Path) -> bool:
     s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     try:
@@ -186,7 +190,12 @@ def _is_live(path: Path) -> bool:
 
 def request(path: Path, cmd: str, args: dict | None = None, timeout_s: float = 10.0) -> dict:
     """Blocking client for the CLI: one request, one reply. Raises NoDaemonError when no
-    daemon listens on `path`."""
+    daemon listens on `path`, RmdbError (one clear line) when one listens but fails: busy,
+    hung (no reply within `timeout_s`), hung up, or a reply that is not JSON."""
+    try:
+        line = json.dumps({"id": 1, "cmd": cmd, "args": args or {}}, allow_nan=False).encode() + b"\n"
+    except ValueError:
+        raise RmdbError(f"{cmd}: arguments must be finite numbers (NaN and Infinity are not JSON)") from None
     s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
     s.settimeout(timeout_s)
     try:
@@ -195,13 +204,33 @@ def request(path: Path, cmd: str, args: dict | None = None, timeout_s: float = 1
         except (FileNotFoundError, ConnectionRefusedError) as exc:
             raise NoDaemonError(f"no rmdb daemon is running at {path} ({exc.strerror}); "
                                 f"start one with `rmdb run`") from None
-        s.sendall(json.dumps({"id": 1, "cmd": cmd, "args": args or {}}).encode() + b"\n")
+        except BlockingIOError:  # EAGAIN: the listen backlog is full
+            raise RmdbError(f"{path}: the daemon is not accepting connections (busy or hung); "
+                            f"try again, or restart it") from None
+        except TimeoutError:
+            raise RmdbError(f"{path}: the daemon did not accept the connection within {timeout_s:g} s "
+                            f"(busy or hung)") from None
+        except OSError as exc:
+            raise RmdbError(f"{path}: cannot connect to the daemon: {exc.strerror or exc}") from None
         buf = bytearray()
-        while not buf.endswith(b"\n"):
-            chunk = s.recv(65536)
-            if not chunk:
-                raise RmdbError(f"{path}: the daemon closed the connection without replying")
-            buf += chunk
-        return json.loads(buf)
+        try:
+            s.sendall(line)
+            while not buf.endswith(b"\n"):
+                chunk = s.recv(65536)
+                if not chunk:
+                    raise RmdbError(f"{path}: the daemon closed the connection without replying")
+                buf += chunk
+        except TimeoutError:
+            raise RmdbError(f"{path}: the daemon did not answer '{cmd}' within {timeout_s:g} s "
+                            f"(hung?); `rmdb status` shows whether it still ticks") from None
+        except OSError as exc:
+            raise RmdbError(f"{path}: the connection to the daemon failed: {exc.strerror or exc}") from None
+        try:
+            reply = json.loads(buf)
+        except (UnicodeDecodeError, json.JSONDecodeError):
+            raise RmdbError(f"{path}: the daemon's reply is not JSON") from None
+        if not isinstance(reply, dict):
+            raise RmdbError(f"{path}: the daemon's reply is not a JSON object")
+        return reply
     finally:
         s.close()

@@ -157,7 +157,7 @@ class SilentSpeech:
         self.cancel()
         start = self.clock.now()
         self.spoken.append((start, prepared.emotion.value, prepared.sentence))
-        log.info("says (%s): %s", prepared.emotion.value, prepared.sentence)
+        log.info("says (%s): %r", prepared.emotion.value, prepared.sentence)  # repr: no forged lines
         self._task = asyncio.ensure_future(self.clock.sleep(prepared.duration_s))
         return start
 

@@ -24,6 +24,7 @@ from drivers import make_driver
 
 from .clock import VirtualClock, make_clock
 from .config import Config
+from . import wire
 from .control import ControlServer, RequestError
 from .dialogue import make_speech
 from .executor import Executor
@@ -367,13 +368,10 @@ class Runtime:
                 "rejected": self.library.rejected}
 
     async def _gesture(self, args: dict) -> dict:
-        name = args.get("name")
-        params = args.get("params", {})
-        if not isinstance(name, str) or not name:
-            raise RequestError("bad_params", "'name' must be a non-empty string")
-        if not isinstance(params, dict):
-            raise RequestError("bad_params", "'params' must be an object")
-        layer = args.get("layer") or self.library.layer_of(name)
+        name = wire.name_field(args, "name")
+        params = wire.gesture_params(args.get("params"))
+        layer = wire.name_field(args, "layer", required=False) or self.library.layer_of(name)
+        wait = wire.flag_field(args, "wait", False)
         # synthesis off the loop: the executor keeps ticking meanwhile
         traj = await self.clock.run_blocking(self.library.synthesize, name, params)
         previous = self.executor.current()["layers"].get(layer)
@@ -381,22 +379,19 @@ class Runtime:
         result = {"gesture": traj.name, "layer": layer, "params": traj.params,
                   "duration_s": traj.duration_s + traj.approach_s, "replaces": previous,
                   "queued": handle.started_tick is None}
-        if args.get("wait"):
+        if wait:
             result["outcome"] = await handle.wait()
         return result
 
     async def _hear(self, args: dict) -> dict:
         """An utterance as if recognised: {"sentence": str, "speaker_at": [x, y, z], "speaker": id}."""
-        sentence = args.get("sentence")
-        if not isinstance(sentence, str) or not sentence.strip():
-            raise RequestError("bad_params", "'sentence' must be a non-empty string")
+        sentence = wire.text_field(args, "sentence")
         speaker = None
         at = args.get("speaker_at")
-        sid = args.get("speaker", "speaker")
-        if not isinstance(sid, str):
-            raise RequestError("bad_params", "'speaker' must be a string id")
+        sid = wire.name_field(args, "speaker", default="speaker")
+        wait = wire.flag_field(args, "wait", True)
         if at is not None:
-            speaker = Person(sid, _position(at))
+            speaker = Person(sid, wire.position_m(at, "speaker_at"))
             new = sid not in self.people
             self.people[sid] = speaker
             if new:
@@ -408,7 +403,7 @@ class Runtime:
                                                 names=self.config.speech.names,
                                                 stopwords_file=self.config.rules.stopwords_file),
                       speaker=speaker, people=tuple(self.people.values()))
-        if not args.get("wait", True):
+        if not wait:
             self.submit(event)
             return {"queued": True}
         reply = asyncio.get_running_loop().create_future()
@@ -420,10 +415,8 @@ class Runtime:
         emotion's face; interrupts whatever is being said (barge-in)."""
         from .rules import Emotion, Interaction
 
-        sentence = args.get("sentence")
-        if not isinstance(sentence, str) or not sentence.strip():
-            raise RequestError("bad_params", "'sentence' must be a non-empty string")
-        name = str(args.get("emotion", "NORMAL")).upper()
+        sentence = wire.text_field(args, "sentence")
+        name = wire.name_field(args, "emotion", default="NORMAL").upper()
         if name not in Emotion.__members__:
             raise RequestError("bad_params", f"'emotion' must be one of {', '.join(Emotion.__members__)}")
         perf = await self.performer.perform(Interaction([], sentence, Emotion[name]), None)
@@ -431,15 +424,13 @@ class Runtime:
 
     async def _person(self, args: dict) -> dict:
         """{"id": str, "at": [x, y, z]} arrives or moves; {"id": str, "leave": true} leaves."""
-        pid = args.get("id")
-        if not isinstance(pid, str) or not pid:
-            raise RequestError("bad_params", "'id' must be a non-empty string")
-        if args.get("leave"):
+        pid = wire.name_field(args, "id")
+        if wire.flag_field(args, "leave", False):
             if self.people.pop(pid, None) is not None:
                 self._log_presence(pid, "leave")
             await self._publish_people()
             return {"people": len(self.people)}
-        person = Person(pid, _position(args.get("at")))
+        person = Person(pid, wire.position_m(args.get("at"), "at"))
         arrived = pid not in self.people
         self.people[pid] = person
         await self._publish_people()
@@ -476,13 +467,6 @@ class Runtime:
         self._signals = max(self._signals, 1)
         self._shutdown.set()
         return {"shutting_down": True}
-
-
-def _position(value) -> tuple[float, float, float]:
-    if not (isinstance(value, (list, tuple)) and len(value) == 3
-            and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value)):
-        raise RequestError("bad_params", f"position must be [x, y, z] in metres, got {value!r}")
-    return tuple(float(v) for v in value)
 
 
 def run_daemon(config: Config) -> int:

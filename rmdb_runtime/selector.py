@@ -48,7 +48,7 @@ class InteractionLog:
         self.records = (self.records + [record])[-100:]
         if self.path is None:
             return
-        line = json.dumps(record, sort_keys=True) + "\n"
+        line = json.dumps(record, sort_keys=True, allow_nan=False) + "\n"
         with open(self.path, "a", encoding="utf-8") as fh:
             fh.write(line)
             fh.flush()
