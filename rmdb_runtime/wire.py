@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import math
 import re
-from itertools import accumulate
 
 from .errors import RmdbError
 
@@ -24,8 +23,7 @@ MAX_ID_CHARS = 64              # person ids, gesture and layer names, parameter 
 MAX_PARAMS = 16                # gesture parameters per request
 MAX_POSITION_M = 100.0         # a person or target further than this from the robot is a typo
 
-_STRINGS = re.compile(rb'"(?:[^"\\]|\\.)*"')
-_NOT_BRACKETS = bytes(b for b in range(256) if b not in b"[]{}")
+_SPECIAL = re.compile(rb'\\.|["\[\]{}]', re.S)   # an escape pair, a quote or a bracket
 
 
 class WireError(RmdbError):
@@ -62,11 +60,25 @@ def _parse_float(text: str) -> float:
 
 
 def nesting_depth(line: bytes) -> int:
-    """Deepest [ / { nesting of a JSON text, strings skipped; linear, no recursion."""
-    brackets = _STRINGS.sub(b"", line).translate(None, _NOT_BRACKETS)
-    if len(brackets) <= MAX_DEPTH:
-        return len(brackets)
-    return max(accumulate(1 if c in b"[{" else -1 for c in brackets))
+    """Deepest [ / { nesting of a JSON text, brackets inside strings skipped (stops counting
+    once past MAX_DEPTH). One linear scan of the special bytes: no recursion, no backtracking."""
+    depth = deepest = 0
+    in_string = False
+    for m in _SPECIAL.finditer(line):
+        tok = m.group()
+        if in_string:
+            in_string = tok != b'"'       # an escape (\" too) or a bracket is just text
+        elif tok == b'"':
+            in_string = True
+        elif tok in b"[{" and len(tok) == 1:
+            depth += 1
+            if depth > deepest:
+                deepest = depth
+                if deepest > MAX_DEPTH:
+                    break
+        elif tok in b"]}" and len(tok) == 1:
+            depth -= 1
+    return deepest
 
 
 def parse_request_line(line: bytes):
