@@ -11,12 +11,13 @@ from rmdb_runtime.scenario import ScenarioError, load_scenario
 from rmdb_runtime.yamlio import MAX_YAML_DEPTH, format_key_path, load_strict_yaml
 
 
-def alias_bomb() -> str:
-    """The billion-laughs class: nine levels of nine aliases each (~900 bytes, 9**9 leaves)."""
-    lines = ['a: &a ["lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol", "lol"]']
-    for i in range(1, 9):
+def alias_bomb(levels: int = 9) -> str:
+    """The billion-laughs class, in mappings (what the old key-line walk expanded): nine
+    levels of nine aliases each, 702 bytes for 9**9 keys."""
+    lines = ["a: &a {" + ", ".join(f"a{j}: 0" for j in range(9)) + "}"]
+    for i in range(1, levels):
         prev, cur = chr(96 + i), chr(97 + i)
-        lines.append(f"{cur}: &{cur} [{', '.join([f'*{prev}'] * 9)}]")
+        lines.append(f"{cur}: &{cur} {{" + ", ".join(f"{cur}{j}: *{prev}" for j in range(9)) + "}")
     return "\n".join(lines) + "\n"
 
 
