@@ -26,6 +26,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
+from .wire import MAX_TEXT_CHARS
 from .motion.trajectory import Trajectory
 from .rules import Emotion
 
@@ -48,7 +49,7 @@ MOUTH_SPEED_SHARE = 0.6    # of the channel's velocity limit: headroom for the e
 # the longest sentence spoken at once (~6 min at a normal voice): the control socket's `say`
 # refuses longer ones, a rule's longer sentence is cut here with a logged note; it bounds the
 # work (synthesis, mouth, face) one utterance can put on the daemon
-MAX_SENTENCE_CHARS = 2000
+MAX_SENTENCE_CHARS = MAX_TEXT_CHARS
 # mouths longer than this (frames, ~50 s at 30 Hz) build their face off the event loop
 FACE_INLINE_MAX_FRAMES = 1500
 
@@ -197,7 +198,7 @@ class SilentSpeech:
         self.cancel()
         start = self.clock.now()
         self.spoken.append((start, prepared.emotion.value, prepared.sentence))
-        log.info("says (%s): %s", prepared.emotion.value, prepared.sentence)
+        log.info("says (%s): %r", prepared.emotion.value, prepared.sentence)  # repr: no forged lines
         self._task = asyncio.ensure_future(self.clock.sleep(prepared.duration_s))
         return start
 

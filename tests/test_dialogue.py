@@ -187,7 +187,7 @@ def test_say_of_64_kb_is_refused_clearly_and_the_executor_misses_no_tick(tmp_pat
     async def main():
         rt, task = await start_runtime(cfg)
         try:
-            with pytest.raises(RequestError, match=f"at most {MAX_SENTENCE_CHARS}"):
+            with pytest.raises(RequestError, match=f"over the {MAX_SENTENCE_CHARS}-character limit"):
                 await rt._say({"sentence": text})
             perf = await rt.performer.perform(Interaction([], text, Emotion.NORMAL), None)
             spoken = rt.speech.spoken[-1][2]
