@@ -225,3 +225,31 @@ def test_tagstreams_pair_case_insensitively(tmp_path):
     assert not skipped and len(recs) == 1
     assert recs[0].gesture == "G1" and recs[0].person == "p01"
     assert abs(int(recs[0].tags[0]) - 45) <= 1                       # 1.5 s after the first row
+
+
+def _write_c3d(path, n_frames, n_points=4):
+    c3d = pytest.importorskip("c3d")
+    writer = c3d.Writer(point_rate=30.0, point_units="mm  ")
+    t = np.arange(n_frames) / 30.0
+    for k in range(n_frames):
+        pts = np.zeros((n_points, 5), dtype=np.float32)
+        pts[:, 0] = 100.0 * np.arange(n_points) + 50.0 * np.sin(t[k])
+        pts[:, 2] = 1000.0
+        writer.add_frames([(pts, np.zeros((0, 0), dtype=np.float32))])
+    writer.set_point_labels([f"M{k}" for k in range(n_points)])
+    with open(path, "wb") as fh:
+        writer.write(fh)
+
+
+@pytest.mark.parametrize("cut", [lambda n: n // 3, lambda n: int(0.9 * n), lambda n: n - 600])
+def test_a_truncated_c3d_is_refused_naming_the_file_and_the_frames_found_and_declared(tmp_path, cut):
+    from rmdb_runtime.motion.mocap.c3d_file import read_c3d
+
+    whole = tmp_path / "whole.c3d"
+    _write_c3d(whole, 938)
+    assert read_c3d(whole)[1].shape[0] == 938
+    data = whole.read_bytes()
+    cut_path = tmp_path / "cut.c3d"
+    cut_path.write_bytes(data[:cut(len(data))])
+    with pytest.raises(MocapError, match=r"cut\.c3d: truncated: \d+ of the 938 frames its header declares"):
+        read_c3d(cut_path)
