@@ -25,6 +25,7 @@ import numpy as np
 from ..errors import RmdbError
 from .database import GestureEntry, save_entry, write_provenance
 from .dtw import warp_to
+from .entry_check import KEY_FRAME_MAX_SHARE, EntryError, check_entry
 
 # POINT and PUNCH examples: the hand placed on a grid over thesis 4.2.1's target area (our axes:
 # x lateral, y up, z forward; see bench/precision_bench.py) at two depths around its 0.4 m
@@ -35,6 +36,7 @@ HAND_GESTURES = ("POINT", "PUNCH")
 FAR_M = 2.0              # the authored arm aims at a far point along the shoulder->target ray
 HAND_IK_ITERATIONS = 40
 MIN_EXAMPLES = 10
+STROKE_SHARE = 0.9       # the key pose: the first peak this close to the furthest pose
 VARIATION_KNOBS = ("amplitude", "speed")
 _LABEL = re.compile(r"dataset-\d+_([a-z-]+)_")
 
@@ -56,9 +58,19 @@ def _label(path: str) -> str:
     return m.group(1) if m else ""
 
 
-def _key_frame(frames: np.ndarray) -> int:
-    """The key pose: the frame furthest from the start pose (the bow's depth, the wave's top)."""
-    return int(np.argmax(np.linalg.norm(frames - frames[0], axis=1)))
+def stroke_start_frame(frames: np.ndarray) -> int:
+    """The key pose of a captured gesture: the start of its stroke, the first peak of the
+    distance from the start pose that comes within STROKE_SHARE of the furthest pose in the
+    first KEY_FRAME_MAX_SHARE of the frames (the bow's depth; the wave's hands first up).
+    Not the furthest pose overall: a wave that ends with its hands lowered is furthest from
+    its start at its last frame, and a transition to that key pose skips the whole wave
+    (thesis 3.5.4: the transition goes to the next motion's first key pose)."""
+    d = np.linalg.norm(frames - frames[0], axis=1)
+    head = d[:int(KEY_FRAME_MAX_SHARE * (len(d) - 1)) + 1]
+    k = int(np.flatnonzero(head >= STROKE_SHARE * head.max())[0])
+    while k + 1 < len(head) and head[k + 1] >= head[k]:
+        k += 1
+    return k
 
 
 def _slice(seq, clip):
@@ -144,7 +156,7 @@ def build_captured(robot, spec, progress=print, checker=None) -> tuple[list[Gest
         if not examples:
             raise RmdbError(f"{spec.path}: captured.{name}: no span survived retargeting")
         frames = np.array(examples)
-        entries.append(GestureEntry(name, tuple(joints), frames, _key_frame(frames.mean(axis=0)),
+        entries.append(GestureEntry(name, tuple(joints), frames, stroke_start_frame(frames.mean(axis=0)),
                                     np.zeros((len(frames), 0)), (), tuple(sources), ref.rate_hz, "captures"))
         prov[name] = {"source": "captures", "reference": str(g.reference), "examples": len(frames),
                       "labelled_clips_used": sum(src.endswith("(labelled)") for src in sources)}
@@ -260,7 +272,7 @@ def build_authored(robot, library, skip=(), progress=print, checker=None) -> tup
             ref = library.render_keyframes(name, {})
             rendered = [library.render_keyframes(name, c) for c in combos]
             frames = np.array([warp_to(ref.positions, r.positions) for r in rendered])
-        key = ref.key_frames[0] if ref.key_frames else _key_frame(ref.positions)
+        key = ref.key_frames[0] if ref.key_frames else stroke_start_frame(ref.positions)
         q = robot.full_frames(ref.channels, frames[:, key])
         measured = _measure(robot, name, q)
         if measured is not None:
@@ -289,6 +301,21 @@ def build_authored(robot, library, skip=(), progress=print, checker=None) -> tup
     return entries, prov
 
 
+def checked_entries(entries: list[GestureEntry], robot) -> tuple[list[GestureEntry], dict[str, str]]:
+    """The entries that pass the load-time checks (`entry_check.py`: finite, in range, a key
+    frame that leaves the gesture something to play), and the others' reasons by name: the
+    build never writes an entry the library would refuse."""
+    good, refused = [], {}
+    for entry in entries:
+        try:
+            check_entry(entry, robot)
+        except EntryError as exc:
+            refused[entry.name] = str(exc)
+            continue
+        good.append(entry)
+    return good, refused
+
+
 def build(out_dir: str | Path, spec, robot, library, progress=print) -> dict:
     """The whole database from a BuildSpec (`build_spec.py`); files written atomically."""
     out = Path(out_dir)
@@ -300,10 +327,16 @@ def build(out_dir: str | Path, spec, robot, library, progress=print) -> dict:
     e, p = build_authored(robot, library, skip={x.name for x in entries}, progress=progress, checker=checker)
     entries += e
     prov.update(p)
+    entries, refused = checked_entries(entries, robot)
     for entry in entries:
         save_entry(out, entry)
+    for name, why in refused.items():
+        prov.pop(name, None)
+        (out / f"{name}.npz").unlink(missing_ok=True)     # no stale entry left to be played
+        progress(f"rejected gesture {name}: {why}")
     write_provenance(out, {"gestures": prov, "skipped_captures": [{"file": f, "reason": r} for f, r in skipped],
-                           "rejected_spans": rejected, "attribution": spec.attribution})
+                           "rejected_spans": rejected, "attribution": spec.attribution,
+                           **({"rejected_gestures": refused} if refused else {})})
     from ..atomic import atomic_write_text
 
     atomic_write_text(out / "ATTRIBUTION.md", ATTRIBUTION)
@@ -311,4 +344,4 @@ def build(out_dir: str | Path, spec, robot, library, progress=print) -> dict:
         why = "self-collides" if r.get("self_collides") else f"retargeting error {r['error_m']} m"
         progress(f"rejected {r['gesture']} span {r['span']}: {why}")
     return {"out": str(out), "gestures": {e.name: e.n_examples for e in entries},
-            "skipped": len(skipped), "rejected_spans": len(rejected)}
+            "skipped": len(skipped), "rejected_spans": len(rejected), "rejected_gestures": refused}
