@@ -362,11 +362,16 @@ def cmd_db(args) -> int:
         from .motion import database, db_build
 
         if args.db_cmd == "info":
-            result = database.info(args.directory)
+            from .robot import load_description
+
+            result = database.info(args.directory, load_description(load_config(args.config).robot_description))
+            for name, why in result["rejected"].items():
+                print(f"rejected {name}: {why}", file=sys.stderr)
             if not args.json:
-                for name, g in result.items():
+                for name, g in result["gestures"].items():
                     ranges = ", ".join(f"{k} [{a:.2f}, {b:.2f}]" for k, (a, b) in g["parameters"].items())
-                    print(f"{name:<16} {g['examples']:3d} examples, {g['frames']:4d} frames  {g['origin']:<9} {ranges}")
+                    print(f"{name:<16} {g['examples']:3d} examples, {g['frames']:4d} frames, key {g['key_frame']:3d}"
+                          f"  {g['origin']:<9} {ranges}")
                 return 0
         else:
             from .gesture_library import GestureLibrary

@@ -39,7 +39,8 @@ class GestureLibrary:
         self.reload()
 
     def reload(self) -> None:
-        """(Re)load every gesture file; a bad file is logged and skipped, never fatal."""
+        """(Re)load every gesture file and database entry; a bad one is logged, skipped and
+        listed in `rejected` (file name -> reason), never fatal."""
         gestures, rejected = {}, {}
         if not self.directory.is_dir():
             raise GestureError(f"{self.directory}: gesture directory does not exist")
@@ -60,10 +61,12 @@ class GestureLibrary:
                 if not path.exists():
                     continue
                 try:
-                    gestures[name] = DatabaseGesture(spec, load_entry(path), self.robot, self.options)
-                except (RmdbError, KeyError, ValueError) as exc:
-                    rejected[path.name] = f"{path}: {exc}"
-                    log.error("motion database entry skipped, %s plays its keyframes: %s", name, exc)
+                    entry = load_entry(path, self.robot)
+                    gestures[name] = DatabaseGesture(spec, entry, self.robot, self.options)
+                except Exception as exc:  # noqa: BLE001 - a broken entry never stops the daemon
+                    why = str(exc) if isinstance(exc, RmdbError) else f"{path}: {type(exc).__name__}: {exc}"
+                    rejected[path.name] = why
+                    log.error("motion database entry skipped, %s plays its keyframes: %s", name, why)
         self.gestures, self.keyframes, self.rejected = gestures, keyframes, rejected
 
     def names(self) -> list[str]:

@@ -97,7 +97,8 @@ def test_cli_db_info_lists_the_shipped_database():
     r = rmdb("db", "info", str(DB), "--json", "-")
     assert r.returncode == 0, r.stderr
     info = json.loads(r.stdout)
-    assert info["BOW"]["origin"] == "captures" and info["GAZE"]["examples"] >= 10
+    g = info["gestures"]
+    assert g["BOW"]["origin"] == "captures" and g["GAZE"]["examples"] >= 10 and info["rejected"] == {}
 
 
 def test_synthesis_benchmark_reports_every_gesture():

@@ -24,6 +24,7 @@ import yaml
 
 from ..atomic import atomic_open, atomic_write_text
 from ..errors import RmdbError
+from .entry_check import EntryError, check_entry
 
 
 @dataclass
@@ -57,44 +58,91 @@ def save_entry(directory: str | Path, e: GestureEntry) -> Path:
     return path
 
 
-def load_entry(path: str | Path) -> GestureEntry:
+MAX_ENTRY_BYTES = 512 * 2**20     # uncompressed: a zip bomb is refused before it is inflated
+
+
+def load_entry(path: str | Path, robot=None) -> GestureEntry:
+    """One entry, checked (`entry_check.py`; joint limits when `robot` is given). Any failure
+    while reading (flipped bytes: zlib.error, BadZipFile; a missing or mistyped array) is an
+    EntryError naming the file and the reason. Never unpickles."""
     path = Path(path)
     try:
-        with np.load(path, allow_pickle=False) as z:
-            cycle = tuple(int(v) for v in z["cycle"]) if "cycle" in z.files and z["cycle"].size == 3 else None
-            entry = GestureEntry(path.stem, tuple(str(c) for c in z["channels"]), z["frames"].astype(np.float64),
-                                 int(z["key_frame"]), z["params"], tuple(str(p) for p in z["param_names"]),
-                                 tuple(str(s) for s in z["sources"]), float(z["rate_hz"]), str(z["origin"]), cycle)
-    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        raise RmdbError(f"{path}: not a gesture database file ({exc})") from None
-    f = entry.frames
-    if f.ndim != 3 or f.shape[0] < 1 or f.shape[2] != len(entry.channels) or not np.all(np.isfinite(f)):
-        raise RmdbError(f"{path}: frames {f.shape} do not match {len(entry.channels)} channels, or hold NaN")
-    if not 0 <= entry.key_frame < f.shape[1] or entry.params.shape[0] != f.shape[0]:
-        raise RmdbError(f"{path}: key_frame or params do not match the {f.shape[0]} examples")
+        entry = _read_entry(path)
+        check_entry(entry, robot)
+    except EntryError as exc:
+        raise EntryError(f"{path}: {exc}") from None
+    except Exception as exc:  # noqa: BLE001 - zlib.error, BadZipFile, KeyError, ValueError, OSError...
+        kind = type(exc).__name__ if type(exc).__module__ == "builtins" else f"{type(exc).__module__}.{type(exc).__name__}"
+        raise EntryError(f"{path}: not a readable gesture database file ({kind}: {exc})") from None
     return entry
 
 
-def load_database(directory: str | Path) -> dict[str, GestureEntry]:
+def _read_entry(path: Path) -> GestureEntry:
+    with zipfile.ZipFile(path) as zf:
+        size = sum(i.file_size for i in zf.infolist())
+    if size > MAX_ENTRY_BYTES:
+        raise EntryError(f"{size} bytes uncompressed, more than {MAX_ENTRY_BYTES}")
+    with np.load(path, allow_pickle=False) as z:
+        cycle = tuple(int(v) for v in z["cycle"]) if "cycle" in z.files and z["cycle"].size == 3 else None
+        key = z["key_frame"]
+        if key.shape != () or not np.issubdtype(key.dtype, np.integer):
+            raise EntryError(f"key_frame must be one integer, got {key.dtype} {key.shape}")
+        return GestureEntry(path.stem, tuple(str(c) for c in z["channels"]), z["frames"].astype(np.float64),
+                            int(key), np.asarray(z["params"]), tuple(str(p) for p in z["param_names"]),
+                            tuple(str(s) for s in z["sources"]), float(z["rate_hz"]), str(z["origin"]), cycle)
+
+
+@dataclass
+class LoadedDatabase:
+    """The entries that passed their checks, and the files that did not with the reason."""
+    entries: dict[str, GestureEntry]
+    rejected: dict[str, str]          # file name -> reason
+
+
+def read_database(directory: str | Path, robot=None) -> LoadedDatabase:
+    """Every entry of the directory that loads and passes its checks; a broken one is listed
+    in `rejected`, never fatal (issue 13: the daemon and `rmdb db info` go on without it)."""
     directory = Path(directory)
     if not directory.is_dir():
         raise RmdbError(f"{directory}: no motion database here")
-    return {p.stem: load_entry(p) for p in sorted(directory.glob("*.npz"))}
+    entries, rejected = {}, {}
+    for p in sorted(directory.glob("*.npz")):
+        try:
+            entries[p.stem] = load_entry(p, robot)
+        except EntryError as exc:
+            rejected[p.name] = str(exc)
+    return LoadedDatabase(entries, rejected)
+
+
+def load_database(directory: str | Path, robot=None) -> dict[str, GestureEntry]:
+    """Every entry, or an error listing the broken ones (for builds and benchmarks, which
+    should not silently work on part of the database)."""
+    db = read_database(directory, robot)
+    if db.rejected:
+        raise RmdbError("; ".join(db.rejected.values()))
+    return db.entries
 
 
 def write_provenance(directory: str | Path, provenance: dict) -> None:
     atomic_write_text(Path(directory) / "provenance.yaml", yaml.safe_dump(provenance, sort_keys=True))
 
 
-def info(directory: str | Path) -> dict:
-    db = load_database(directory)
+def info(directory: str | Path, robot=None) -> dict:
+    """{"gestures": {name: summary}, "rejected": {file: reason}} for `rmdb db info`."""
+    db = read_database(directory, robot)
     prov_path = Path(directory) / "provenance.yaml"
-    prov = yaml.safe_load(prov_path.read_text()) if prov_path.exists() else {}
+    rejected = dict(db.rejected)
+    try:
+        prov = (yaml.safe_load(prov_path.read_text()) if prov_path.exists() else {}) or {}
+        if not isinstance(prov, dict):
+            raise ValueError("not a mapping")
+    except (OSError, ValueError, yaml.YAMLError) as exc:
+        rejected[prov_path.name], prov = f"{prov_path}: unreadable ({exc})", {}
     out = {}
-    for name, e in db.items():
+    for name, e in db.entries.items():
         ranges = {p: [float(e.params[:, k].min()), float(e.params[:, k].max())]
                   for k, p in enumerate(e.param_names)} if e.params.size else {}
         out[name] = {"examples": e.n_examples, "frames": int(e.frames.shape[1]), "channels": len(e.channels),
                      "key_frame": e.key_frame, "parameters": ranges, "origin": e.origin,
                      "source": (prov.get("gestures", {}).get(name, {}) or {}).get("source", "")}
-    return out
+    return {"gestures": out, "rejected": rejected}
