@@ -60,10 +60,10 @@ def _emit_json(obj, dest: str) -> None:
         print(f"wrote {dest}", file=sys.stderr)
 
 
-def _call(args, cmd: str, payload: dict | None = None) -> dict:
+def _call(args, cmd: str, payload: dict | None = None, timeout_s: float = 10.0) -> dict:
     from .control import request
 
-    reply = request(_socket_path(args), cmd, payload)
+    reply = request(_socket_path(args), cmd, payload, timeout_s=timeout_s)
     if not reply.get("ok"):
         err = reply.get("error", {})
         raise RmdbError(f"daemon refused {cmd}: {err.get('message')} ({err.get('code')})")
@@ -110,8 +110,13 @@ def cmd_gesture(args) -> int:
             print(f"rmdb gesture: --param expects key=value, got {item!r}", file=sys.stderr)
             return EXIT_USAGE
         params[key] = _parse_value(value)
+    # --wait: the reply comes when the gesture ends; the longest the database holds, slowed
+    # to half speed, bounds it (BYEBYE_BOTH's wave is 13 s, past the default 10 s)
+    from .motion.entry_check import MAX_DURATION_S
+
     result = _call(args, "gesture", {"name": args.name, "params": params, "wait": args.wait,
-                                     "layer": args.layer})
+                                     "layer": args.layer},
+                   timeout_s=2 * MAX_DURATION_S + 10.0 if args.wait else 10.0)
     if args.json:
         _emit_json(result, args.json)
     else:

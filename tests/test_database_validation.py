@@ -3,9 +3,6 @@ fatal (issue 13, items 6 and 9)."""
 
 import json
 import shutil
-import subprocess
-import sys
-import time
 import zipfile
 from dataclasses import replace
 
@@ -19,6 +16,7 @@ from rmdb_runtime.motion.db_gesture import DatabaseGesture
 from rmdb_runtime.motion.entry_check import KEY_FRAME_MAX_SHARE, EntryError, check_entry
 
 from conftest import REPO, rmdb, write_config
+from daemon_process import running_daemon
 
 DB = REPO / "database" / "motion"
 GESTURES = REPO / "database" / "gestures"
@@ -148,40 +146,19 @@ def test_byebye_both_key_frame_is_at_the_start_of_its_stroke():
 
 @pytest.mark.realclock
 def test_a_daemon_with_a_corrupted_database_entry_starts_and_serves_the_others(tmp_path):
-    from rmdb_runtime.control import request
-
     db_dir = corrupted_copy(tmp_path)
     cfg = write_config(tmp_path, **{"gestures.database": str(db_dir)})
-    proc = subprocess.Popen([sys.executable, "-m", "rmdb_runtime.cli", "--config", str(cfg), "run"],
-                            cwd=REPO, stderr=subprocess.PIPE, text=True)
-    sock = tmp_path / "control.sock"
-    try:
-        for _ in range(1200):
-            assert proc.poll() is None, proc.stderr.read()
-            if sock.exists():
-                try:
-                    request(sock, "ping", timeout_s=1)
-                    break
-                except Exception:  # noqa: BLE001 - not ready yet
-                    pass
-            time.sleep(0.05)
-        else:
-            pytest.fail("daemon did not come up")
+    with running_daemon(cfg, tmp_path / "control.sock") as proc:
         c = ["--config", str(cfg)]
         listing = rmdb(*c, "gesture", "--list")
         assert listing.returncode == 0, listing.stderr
         assert "rejected BOW.npz" in listing.stderr and "zlib.error" in listing.stderr
         assert "BYEBYE_BOTH" in listing.stdout and "BOW" in listing.stdout   # BOW: its keyframes
-        r = rmdb(*c, "gesture", "YES", "--wait")
-        assert r.returncode == 0, r.stderr
-        r = rmdb(*c, "gesture", "BOW", "--wait")
-        assert r.returncode == 0, r.stderr
+        for name in ("YES", "BOW"):
+            r = rmdb(*c, "gesture", name, "--wait")
+            assert r.returncode == 0 and "completed" in r.stdout, r.stderr
         rmdb(*c, "stop")
         proc.terminate()
         assert proc.wait(30) == 0
         log = proc.stderr.read()
         assert "motion database entry skipped" in log and "BOW.npz" in log and "Traceback" not in log
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()

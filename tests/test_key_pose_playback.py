@@ -3,6 +3,8 @@ Fig. 3.10): BYEBYE_BOTH, the goodbye rule's gesture, waves (issue 13, item 9: it
 its last frame, so a transition skipped the whole wave)."""
 
 import asyncio
+import json
+import time
 
 import numpy as np
 import pytest
@@ -14,7 +16,8 @@ from rmdb_runtime.gesture_library import GestureLibrary
 from rmdb_runtime.motion.transition import TransitionPlanner
 from rmdb_runtime.robot.kinematics import marker
 
-from conftest import REPO
+from conftest import REPO, rmdb, write_config
+from daemon_process import running_daemon
 
 PLAYED_SHARE = 0.8          # of the gesture's frames that must be played after the transition
 
@@ -79,3 +82,17 @@ def test_byebye_both_wait_completes_after_most_of_the_gesture(robot, checker, li
     outcome, waited_s, duration_s = asyncio.run(main())
     assert outcome == "completed"
     assert waited_s >= PLAYED_SHARE * duration_s, (waited_s, duration_s)   # was 1.6 s of 13.3 s
+
+
+@pytest.mark.realclock
+def test_rmdb_gesture_byebye_both_wait_returns_completed_after_the_wave(tmp_path):
+    # no idle rule firing mid-wave (it would interrupt it, as it should)
+    cfg = write_config(tmp_path, **{"rules.idle_s": 1000.0})
+    with running_daemon(cfg, tmp_path / "control.sock"):
+        t0 = time.monotonic()
+        r = rmdb("--config", str(cfg), "gesture", "BYEBYE_BOTH", "--wait", "--json", "-", timeout=120)
+        waited_s = time.monotonic() - t0
+        assert r.returncode == 0, r.stderr           # past the CLI's default 10 s request timeout
+        result = json.loads(r.stdout)
+        assert result["outcome"] == "completed"
+        assert waited_s >= PLAYED_SHARE * result["duration_s"]    # was 1.6 s of 13.3 s
