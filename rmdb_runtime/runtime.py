@@ -38,6 +38,7 @@ from .motion.transition import TransitionPlanner
 from .robot import load_description
 from .robot.collision import SelfCollisionChecker
 from .rules import Person, RuleSet
+from .sdnotify import SystemdNotifier
 from .selector import Event, Selector
 
 log = logging.getLogger("rmdb.runtime")
@@ -48,6 +49,7 @@ GAZE_TRACK_NAME = "GAZE_TRACK"
 # events waiting for the selector beyond this many are refused: an utterance that would be
 # answered seconds late is stale, and an unbounded backlog grows without end under a flood
 EVENT_QUEUE_MAX = 64
+WATCHDOG_CHECK_S = 1.0  # how often the watchdog looks at the tick count (at most)
 # worker threads (gesture synthesis, the planner pool's plumbing) hand the GIL back to the
 # ticking loop within this long, instead of CPython's default 5 ms
 GIL_SWITCH_INTERVAL_S = 0.0002
@@ -118,6 +120,8 @@ class Runtime:
         self.started_s = time.monotonic()
         self._shutdown = asyncio.Event()
         self._signals = 0
+        self.notifier = SystemdNotifier()
+        self.tick_stalls = 0  # watchdog periods in which the executor did not tick
 
     async def run(self) -> int:
         sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
@@ -145,6 +149,7 @@ class Runtime:
             await self.control.start()
             async with asyncio.TaskGroup() as tg:
                 tasks = [tg.create_task(self._supervise("executor", self.executor.run), name="executor"),
+                         tg.create_task(self._supervise("watchdog", self._watchdog_loop), name="watchdog"),
                          tg.create_task(self._supervise("rule-watcher", self._watch_rules), name="rules"),
                          tg.create_task(self._supervise("selector", self._select_loop), name="selector"),
                          tg.create_task(self._supervise("idle-timer", self._idle_loop), name="idle"),
@@ -159,10 +164,13 @@ class Runtime:
                     tasks.append(tg.create_task(self._supervise("speech", self._speech_loop), name="speech"))
                 log.info("ready: driver %s, %d gestures, control socket %s",
                          self.config.driver_name, len(self.library.names()), self.control.path)
+                self.notifier.notify("READY=1")
                 await self._shutdown.wait()
+                self.notifier.notify("STOPPING=1")
                 await self.control.close()  # no new commands while we ease out
-                for t in tasks[1:4]:  # rules, selector, idle: nothing new starts from here
-                    t.cancel()
+                for t in tasks:  # rules, selector, idle: nothing new starts from here
+                    if t.get_name() in ("rules", "selector", "idle"):
+                        t.cancel()
                 self.performer.interrupt()
                 if self._signals < 2:
                     log.info("shutting down: easing to the neutral pose")
@@ -202,6 +210,28 @@ class Runtime:
                 log.exception("%s crashed; restarting in %.1f s", name, backoff)
                 await asyncio.sleep(backoff)
                 backoff = min(backoff * 2.0, 5.0)
+
+    async def _watchdog_loop(self) -> None:
+        """Feed systemd's watchdog (WatchdogSec=) only while the executor ticks, so a loop or
+        an executor that stops ticking gets the daemon restarted; log a tick stall either way.
+        (A loop blocked outright cannot run this: the executor's StallGuard thread holds the
+        robot meanwhile, and systemd's missing WATCHDOG=1 ends the process.)"""
+        period_s = (self.notifier.watchdog_s or 2 * WATCHDOG_CHECK_S) / 2
+        period_s = min(period_s, WATCHDOG_CHECK_S)
+        last_ticks, stalled = self.executor.stats.n, False
+        while True:
+            await asyncio.sleep(period_s)  # wall time, on any clock: this watches the machine
+            ticks = self.executor.stats.n
+            if ticks > last_ticks:
+                self.notifier.notify("WATCHDOG=1")
+                if stalled:
+                    log.warning("executor ticking again")
+                stalled = False
+            elif not stalled and not isinstance(self.clock, VirtualClock):
+                stalled = True
+                self.tick_stalls += 1
+                log.error("executor has not ticked for %.1f s", period_s)
+            last_ticks = ticks
 
     async def _gaze_loop(self) -> None:
         """The gaze layer follows the speaker (appendix B): on a new speaker, or when ours is
@@ -371,6 +401,7 @@ class Runtime:
                       "rule_errors": self.selector.rule_errors if self.selector else 0},
             "restarts": dict(self.restarts),
             "events": {"waiting": self.events.qsize(), "refused": self.events_refused},
+            "watchdog": {"systemd": self.notifier.enabled, "tick_stalls": self.tick_stalls},
             "pid": os.getpid(),
             "uptime_s": time.monotonic() - self.started_s,
             "config": str(self.config.path),

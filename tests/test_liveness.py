@@ -63,3 +63,28 @@ def test_three_thousand_queued_utterances_never_freeze_the_daemon(real_daemon):
         st = d.alive(window_s=1.0)
     assert st["restarts"] == {}
     assert d.terminate() == 0
+
+
+def test_systemd_gets_ready_then_watchdog_pings_while_ticking_then_stopping(tmp_path, real_daemon, monkeypatch):
+    notify = socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM)
+    path = tmp_path / "notify.sock"
+    notify.bind(str(path))
+    notify.settimeout(10)
+    monkeypatch.setenv("NOTIFY_SOCKET", str(path))
+    monkeypatch.setenv("WATCHDOG_USEC", "1000000")       # WatchdogSec=1: a ping every <= 0.5 s
+    d = real_daemon()
+    got = []
+    t0 = time.monotonic()
+    while got.count("WATCHDOG=1") < 3:
+        got.append(notify.recv(256).decode())
+    assert got[0] == "READY=1"
+    assert (time.monotonic() - t0) < 3.0                  # three pings well within 3 s
+    assert d.terminate() == 0
+    rest = []
+    notify.settimeout(0.5)
+    try:
+        while True:
+            rest.append(notify.recv(256).decode())
+    except socket.timeout:
+        pass
+    assert "STOPPING=1" in rest
