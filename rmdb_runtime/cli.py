@@ -321,6 +321,10 @@ def cmd_bench(args) -> int:
     elif args.bench_cmd == "soak":
         from .bench.soak_bench import run as bench
         result = bench(hours=args.hours, seed=args.seed, config_path=args.config)
+    elif args.bench_cmd == "realclock-soak":
+        from .bench.realclock_soak import run as bench
+        result = bench(minutes=args.minutes, faults=not args.no_faults, seed=args.seed,
+                       keep_dir=args.keep)
     elif args.bench_cmd == "camera":
         from .bench.camera_bench import run as bench
         result = bench(seconds=args.seconds, config_path=args.config, photo=args.photo)
@@ -705,6 +709,13 @@ def build_parser() -> argparse.ArgumentParser:
     bk.add_argument("--hours", type=float, default=1.0, help="simulated hours")
     bk.add_argument("--seed", type=int, default=0)
     bk.add_argument("--json", nargs="?", const="-", metavar="OUT")
+    brs = bsub.add_parser("realclock-soak", help="a real daemon on serial over socat and Redis, random "
+                          "commands and garbage, socat and redis killed and restarted; every frame checked")
+    brs.add_argument("--minutes", type=float, default=30.0)
+    brs.add_argument("--no-faults", action="store_true", help="the same load without killing socat or redis")
+    brs.add_argument("--seed", type=int, default=0)
+    brs.add_argument("--keep", metavar="DIR", help="keep the run's files (config, logs, interactions) here")
+    brs.add_argument("--json", nargs="?", const="-", metavar="OUT")
     bc = bsub.add_parser("camera", help="speaker detection fps with executor lateness")
     bc.add_argument("--seconds", type=float, default=10.0)
     bc.add_argument("--photo", help="face photo the test video is made from (default: the shared astronaut)")

@@ -1,0 +1,399 @@
+"""`rmdb bench realclock-soak --minutes M`: a real daemon on the real clock, driven the way a
+lab drives it, with faults injected (issue: "the robot never freezes, never jumps").
+
+The daemon runs as its own process (`rmdb run`) on the serial driver over a socat pty pair,
+with the Redis KV backend on a private redis-server. This process is the lab and the robot:
+
+- every `command_period_s` a random valid command through the control socket (utterances,
+  gestures, people arriving / moving / leaving, say, status, stop);
+- every `garbage_period_s` random garbage (bad JSON, NaN, huge numbers, deep nesting, wrong
+  types, binary noise), which must get an error reply that is not `internal`;
+- every `socat_period_s` socat is killed and restarted ~1 s later (the USB adapter pulled);
+  every `redis_period_s` redis-server is killed and restarted ~2 s later;
+- the far end of the pty decodes every setpoint frame and checks it: inside the joint
+  limits and within one tick's velocity limit of the frame before it (two across a
+  reconnection, where one frame can be lost in the pty);
+- a liveness probe every second: `status` must answer within `freeze_timeout_s`.
+
+At the end every accepted utterance must have its record in the interaction log, and SIGTERM
+must end the daemon with exit 0. Reported as JSON: freezes, limit violations, replies by
+error code, tick lateness and missed ticks, RSS over time, faults injected.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import random
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+REPO = Path(__file__).resolve().parents[2]
+SENTENCES = [
+    "Hello", "What is your name?", "My name is Ken", "Where is the bathroom?", "Where is the exit?",
+    "How old are you?", "Thank you", "Goodbye", "Are you a robot?", "Nice to meet you",
+    "Good morning", "You are strong", "Sorry", "hmm", "wear is the hell of a tor",
+]
+GESTURES = ["YES", "NO", "BOW", "BYEBYE", "SPREAD_BOTH", "FLEX_MUSCLE", "POINT", "GAZE"]
+PEOPLE = ["amy", "bob", "cy", "dee"]
+FREEZE_TIMEOUT_S = 5.0
+WARM_UP_S = 60.0          # RSS growth is measured after this (caches, numba, first plans)
+QUANTUM_STEPS = 1.0       # wire quantisation: one raw step of slack per frame
+
+
+def write_config_copy(dest_dir: Path, overrides: dict | None = None) -> Path:
+    """The shipped config.yaml with its relative paths made absolute, a private socket and
+    log under `dest_dir`, and `overrides` as dotted keys ({"driver.name": "serial"})."""
+    doc = yaml.safe_load((REPO / "config.yaml").read_text())
+    doc["robot"]["description"] = str(REPO / "database" / "robot.yaml")
+    doc["gestures"]["directory"] = str(REPO / "database" / "gestures")
+    doc["gestures"]["database"] = str(REPO / "database" / "motion")
+    for drv in ("can", "serial"):
+        doc["driver"][drv]["channel_map"] = str(REPO / "drivers" / "channel_map.yaml")
+    doc["control"]["socket_path"] = str(dest_dir / "control.sock")
+    doc["rules"]["directory"] = str(REPO / "rules")
+    doc["logging"]["interactions_path"] = str(dest_dir / "interactions.jsonl")
+    for key, value in (overrides or {}).items():
+        node = doc
+        *parents, last = key.split(".")
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[last] = value
+    path = dest_dir / "config.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+class _Socat:
+    def __init__(self, a: Path, b: Path):
+        self.a, self.b, self.proc = a, b, None
+
+    def start(self) -> None:
+        self.proc = subprocess.Popen(["socat", f"pty,raw,echo=0,link={self.a}",
+                                      f"pty,raw,echo=0,link={self.b}"], stderr=subprocess.DEVNULL)
+        for _ in range(300):
+            if self.a.exists() and self.b.exists():
+                return
+            time.sleep(0.01)
+        raise RuntimeError("socat did not create the pty pair")
+
+    def kill(self) -> None:
+        if self.proc and self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+
+
+class _Redis:
+    def __init__(self, tmp: Path):
+        with socket.socket() as s:
+            s.bind(("127.0.0.1", 0))
+            self.port = s.getsockname()[1]
+        self.tmp, self.proc = tmp, None
+        self.url = f"redis://127.0.0.1:{self.port}/0"
+
+    def start(self) -> None:
+        self.proc = subprocess.Popen(["redis-server", "--port", str(self.port), "--bind", "127.0.0.1",
+                                      "--save", "", "--appendonly", "no", "--dir", str(self.tmp)],
+                                     stdout=subprocess.DEVNULL)
+        for _ in range(300):
+            try:
+                with socket.create_connection(("127.0.0.1", self.port), timeout=0.2):
+                    return
+            except OSError:
+                time.sleep(0.02)
+        raise RuntimeError("redis-server did not start")
+
+    def kill(self) -> None:
+        if self.proc and self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait()
+
+
+class _FarEnd(threading.Thread):
+    """The robot's end of the pty: decodes and checks every setpoint frame it receives."""
+
+    def __init__(self, path: Path, robot, cmap, rate_hz: float):
+        super().__init__(daemon=True, name="soak-far-end")
+        from drivers.serial_port import FrameParser
+
+        self._parser_cls = FrameParser
+        self.path, self.cmap = path, cmap
+        self.lower, self.upper = robot.lower - 1e-9, robot.upper + 1e-9
+        self.step = robot.velocity_limit / rate_hz + QUANTUM_STEPS * cmap.resolution
+        self.frames = self.connections = 0
+        self.out_of_limits = self.over_velocity = self.over_velocity_across_gap = 0
+        self.worst_step_ratio = 0.0
+        self.stop = threading.Event()
+        self._last: np.ndarray | None = None
+
+    def _check(self, q: np.ndarray, first_of_connection: bool) -> None:
+        self.frames += 1
+        if np.any(q < self.lower) or np.any(q > self.upper):
+            self.out_of_limits += 1
+        if self._last is not None:
+            ratio = float((np.abs(q - self._last) / self.step).max())
+            self.worst_step_ratio = max(self.worst_step_ratio, ratio)
+            if first_of_connection:
+                self.over_velocity_across_gap += ratio > 2.0 + 1e-9
+            elif ratio > 1.0 + 1e-9:
+                self.over_velocity += 1
+        self._last = q
+
+    def run(self) -> None:
+        import serial
+
+        while not self.stop.is_set():
+            try:
+                port = serial.Serial(str(self.path), timeout=0.02)
+            except (OSError, serial.SerialException):
+                time.sleep(0.01)
+                continue
+            self.connections += 1
+            parser, first = self._parser_cls(b"\xa5\x5a"), True
+            try:
+                while not self.stop.is_set():
+                    for ftype, _seq, payload in parser.feed(port.read(4096)):
+                        if ftype == 0x01:
+                            self._check(self.cmap.from_raw(np.frombuffer(payload, np.uint8)), first)
+                            first = False
+            except (OSError, serial.SerialException):
+                pass
+            finally:
+                port.close()
+
+
+def _garbage(rng: random.Random) -> bytes:
+    kinds = [
+        lambda: b"{not json",
+        lambda: b'{"cmd": "person", "args": {"id": "x", "at": [NaN, 1, 1]}}',
+        lambda: b'{"cmd": "person", "args": {"id": "x", "at": [Infinity, 1, 1]}}',
+        lambda: b'{"cmd": "hear", "args": {"sentence": "hi", "speaker_at": [1e400, 0, 1]}}',
+        lambda: b'{"cmd": "gesture", "args": {"name": "YES", "params": {"repeats": ' + b"9" * 400 + b"}}}",
+        lambda: b"[" * 1100 + b"]" * 1100,
+        lambda: b'{"cmd": "gesture", "args": {"name": "YES", "layer": {}}}',
+        lambda: b'{"cmd": "say", "args": {"sentence": "hi\\n2026 fake log line"}}',
+        lambda: b'{"cmd": "gesture", "args": {"name": 7}}',
+        lambda: b'{"cmd": "nope"}',
+        lambda: bytes(rng.getrandbits(8) for _ in range(rng.randint(1, 300))).replace(b"\n", b" "),
+    ]
+    return rng.choice(kinds)() + b"\n"
+
+
+def _command(rng: random.Random) -> tuple[str, dict]:
+    r = rng.random()
+    pos = [round(rng.uniform(-1.0, 1.0), 3), round(rng.uniform(1.0, 1.7), 3), round(rng.uniform(0.8, 2.0), 3)]
+    if r < 0.40:
+        return "hear", {"sentence": rng.choice(SENTENCES), "wait": False,
+                        "speaker": rng.choice(PEOPLE)}
+    if r < 0.62:
+        return "gesture", {"name": rng.choice(GESTURES)}
+    if r < 0.80:
+        pid = rng.choice(PEOPLE)
+        return "person", ({"id": pid, "leave": True} if rng.random() < 0.3 else {"id": pid, "at": pos})
+    if r < 0.85:
+        return "say", {"sentence": rng.choice(SENTENCES)}
+    if r < 0.97:
+        return "status", {}
+    return "stop", {}
+
+
+class _Client:
+    """One persistent control connection (reconnects if the daemon closes it)."""
+
+    def __init__(self, path: Path, timeout_s: float):
+        self.path, self.timeout_s, self.sock, self.buf = path, timeout_s, None, b""
+
+    def exchange(self, line: bytes) -> dict:
+        if self.sock is None:
+            self.sock = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+            self.sock.settimeout(self.timeout_s)
+            self.sock.connect(str(self.path))
+            self.buf = b""
+        try:
+            self.sock.sendall(line)
+            while b"\n" not in self.buf:
+                chunk = self.sock.recv(1 << 16)
+                if not chunk:
+                    raise ConnectionError("closed")
+                self.buf += chunk
+        except OSError:
+            self.close()
+            raise
+        reply, self.buf = self.buf.split(b"\n", 1)
+        return json.loads(reply)
+
+    def close(self) -> None:
+        if self.sock is not None:
+            self.sock.close()
+            self.sock = None
+
+
+def run(minutes: float = 30.0, faults: bool = True, seed: int = 0, command_period_s: float = 0.1,
+        garbage_period_s: float = 1.0, socat_period_s: float = 120.0, redis_period_s: float = 300.0,
+        keep_dir: str | None = None) -> dict:
+    from drivers import DEFAULT_CHANNEL_MAP
+    from drivers.calibration import load_channel_map
+
+    from ..robot import DEFAULT_DESCRIPTION, load_description
+
+    for tool in ("socat", "redis-server"):
+        if not shutil.which(tool):
+            raise RuntimeError(f"{tool} is not installed (tools/setup-env installs it)")
+    rng = random.Random(seed)
+    tmp = Path(keep_dir) if keep_dir else Path(tempfile.mkdtemp(prefix="rmdb-realsoak-"))
+    tmp.mkdir(parents=True, exist_ok=True)
+    robot = load_description(DEFAULT_DESCRIPTION)
+    cmap = load_channel_map(DEFAULT_CHANNEL_MAP, robot)
+    socat, redis = _Socat(tmp / "ttyA", tmp / "ttyB"), _Redis(tmp)
+    socat.start()
+    redis.start()
+    cfg = write_config_copy(tmp, {
+        "driver.name": "serial", "driver.serial.url": str(socat.a),
+        "driver.serial.reconnect_initial_s": 0.05, "driver.serial.reconnect_max_s": 0.5,
+        "kv.backend": "redis", "kv.url": redis.url, "kv.namespace": "soak",
+    })
+    far = _FarEnd(socat.b, robot, cmap, 30.0)
+    far.start()
+    log_path = tmp / "daemon.log"
+    with open(log_path, "w") as daemon_log:
+        proc = subprocess.Popen([sys.executable, "-m", "rmdb_runtime.cli", "--config", str(cfg), "run"],
+                                stderr=daemon_log, cwd=REPO)
+    sock = tmp / "control.sock"
+    replies: dict[str, int] = {}
+    counts = {"commands": 0, "garbage": 0, "garbage_internal": 0, "freezes": 0, "socat_restarts": 0,
+              "redis_restarts": 0, "hears_accepted": 0, "probe_failures": 0}
+    rss: list[tuple[float, float]] = []
+    try:
+        client = _Client(sock, FREEZE_TIMEOUT_S)
+        probe = _Client(sock, FREEZE_TIMEOUT_S)
+        t_up = time.monotonic()
+        while True:
+            try:
+                if probe.exchange(b'{"cmd": "ping"}\n')["ok"]:
+                    break
+            except (OSError, ValueError):
+                pass
+            if proc.poll() is not None or time.monotonic() - t_up > 120:
+                raise RuntimeError(f"daemon did not come up; see {log_path}")
+            time.sleep(0.1)
+        t0 = time.monotonic()
+        end = t0 + 60.0 * minutes
+        next_cmd = next_garbage = next_probe = t0
+        next_socat, next_redis = t0 + socat_period_s, t0 + redis_period_s
+        socat_back = redis_back = None
+        while time.monotonic() < end:
+            now = time.monotonic()
+            if faults and now >= next_socat:
+                socat.kill()
+                counts["socat_restarts"] += 1
+                socat_back, next_socat = now + rng.uniform(0.5, 1.5), now + socat_period_s
+            if socat_back is not None and now >= socat_back:
+                socat.start()
+                socat_back = None
+            if faults and now >= next_redis:
+                redis.kill()
+                counts["redis_restarts"] += 1
+                redis_back, next_redis = now + rng.uniform(1.0, 3.0), now + redis_period_s
+            if redis_back is not None and now >= redis_back:
+                redis.start()
+                redis_back = None
+            if now >= next_cmd:
+                next_cmd += command_period_s
+                cmd, args = _command(rng)
+                try:
+                    reply = client.exchange(json.dumps({"cmd": cmd, "args": args}).encode() + b"\n")
+                    code = "ok" if reply.get("ok") else reply["error"]["code"]
+                    replies[code] = replies.get(code, 0) + 1
+                    counts["hears_accepted"] += cmd == "hear" and reply.get("ok", False)
+                except (OSError, ValueError, KeyError):
+                    replies["no_reply"] = replies.get("no_reply", 0) + 1
+                counts["commands"] += 1
+            if now >= next_garbage:
+                next_garbage += garbage_period_s
+                g = _Client(sock, FREEZE_TIMEOUT_S)
+                try:
+                    reply = g.exchange(_garbage(rng))
+                    if not reply.get("ok") and reply.get("error", {}).get("code") == "internal":
+                        counts["garbage_internal"] += 1
+                except (OSError, ValueError):
+                    pass  # a garbage line may legitimately get the connection closed
+                finally:
+                    g.close()
+                counts["garbage"] += 1
+            if now >= next_probe:
+                next_probe += 1.0
+                try:
+                    st = probe.exchange(b'{"cmd": "status"}\n')["result"]
+                    rss.append((time.monotonic() - t0, float(st["rss_mb"])))
+                except (OSError, ValueError, KeyError, TypeError):
+                    counts["freezes"] += 1
+                    if proc.poll() is not None:
+                        raise RuntimeError(f"daemon died; see {log_path}") from None
+            time.sleep(max(0.0, min(next_cmd, next_garbage, next_probe) - time.monotonic()))
+        if socat_back is not None:
+            socat.start()
+        if redis_back is not None:
+            redis.start()
+        # let the selector drain what was accepted, then read the final state
+        t_drain = time.monotonic()
+        while time.monotonic() - t_drain < 60:
+            st = probe.exchange(b'{"cmd": "status"}\n')["result"]
+            if st["events"]["waiting"] == 0:
+                break
+            time.sleep(0.2)
+        time.sleep(3.0)  # the last interaction's record is written after its performance
+        final = probe.exchange(b'{"cmd": "status"}\n')["result"]
+        client.close()
+        probe.close()
+        proc.send_signal(signal.SIGTERM)
+        exit_code = proc.wait(30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        far.stop.set()
+        far.join(2)
+        socat.kill()
+        redis.kill()
+    records = [json.loads(x) for x in (tmp / "interactions.jsonl").read_text().splitlines() if x.strip()] \
+        if (tmp / "interactions.jsonl").exists() else []
+    utterance_records = sum(r.get("event") == "utterance" for r in records)
+    ex = final["executor"]
+    after = [m for t, m in rss if t >= WARM_UP_S]
+    slope_mb_per_h = float(np.polyfit([t for t, _ in rss if t >= WARM_UP_S], after, 1)[0] * 3600) \
+        if len(after) >= 10 else None
+    out = {
+        "minutes": minutes, "faults": faults, "seed": seed, "exit_code": exit_code,
+        "freezes": counts["freezes"], "commands": counts["commands"], "garbage": counts["garbage"],
+        "garbage_internal_errors": counts["garbage_internal"], "replies": replies,
+        "socat_restarts": counts["socat_restarts"], "redis_restarts": counts["redis_restarts"],
+        "far_end": {"frames": far.frames, "connections": far.connections,
+                    "out_of_limits": far.out_of_limits, "over_velocity": far.over_velocity,
+                    "over_velocity_across_reconnection": far.over_velocity_across_gap,
+                    "worst_step_over_limit": far.worst_step_ratio},
+        "driver": {k: final["driver"][k] for k in ("frames_written", "frames_dropped", "frames_clamped",
+                                                   "frames_over_velocity", "hold_frames", "reconnects")},
+        "executor": {"ticks": ex["ticks"], "missed": ex["missed"], "lateness_ms": ex["lateness_ms"],
+                     "clamped_ticks": ex["clamped_ticks"], "reconnections": ex["reconnections"],
+                     "stall_guard": ex["stall_guard"]},
+        "interactions": {"hears_accepted": counts["hears_accepted"], "utterance_records": utterance_records,
+                         "lost": max(0, counts["hears_accepted"] - utterance_records),
+                         "log": final.get("interaction_log")},
+        "restarts": final["restarts"],
+        "rss_mb": {"after_warm_up": after[0] if after else None, "end": after[-1] if after else None,
+                   "max": max(after) if after else None, "slope_mb_per_h": slope_mb_per_h},
+        "dir": str(tmp),
+    }
+    if not keep_dir:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return out
