@@ -70,10 +70,12 @@ def test_socat_killed_and_restarted_mid_gesture_holds_refuses_and_resumes_withou
     time.sleep(0.86)
     restart()
     t0 = time.monotonic()
-    while d.status()["driver"]["state"] != "ok":
-        assert time.monotonic() - t0 < 5, "the driver did not reconnect"
+    while True:  # a fresh pty may fail once more while socat settles: wait for a clean return
+        after = d.status()
+        if after["driver"]["state"] == "ok" and "reconnected" in after["executor"]["hold_reason"]:
+            break
+        assert time.monotonic() - t0 < 5, f"the driver did not reconnect: {after['driver']}"
         time.sleep(0.05)
-    after = d.status()
     resumed = d.request("gesture", {"name": "SPREAD_BOTH"})
     time.sleep(2.0)
     final = d.status()
@@ -83,10 +85,10 @@ def test_socat_killed_and_restarted_mid_gesture_holds_refuses_and_resumes_withou
 
     assert not refused["ok"] and refused["error"]["code"] == "driver_fault", refused
     assert held["executor"]["holding"] and held["executor"]["faulted"]
-    assert after["executor"]["holding"] and "reconnected" in after["executor"]["hold_reason"]
+    assert after["executor"]["holding"]
     assert resumed["ok"], resumed
     assert final["driver"]["frames_over_velocity"] == 0     # the executor never asked for a step
-    assert final["executor"]["reconnections"] == 1
+    assert final["executor"]["reconnections"] >= 1
 
     step = robot.velocity_limit / RATE_HZ + cmap.resolution  # one tick plus wire quantisation
     segments = [s for s in far.segments if s]
@@ -95,8 +97,9 @@ def test_socat_killed_and_restarted_mid_gesture_holds_refuses_and_resumes_withou
         q = np.array(frames)
         worst = (np.abs(np.diff(q, axis=0)) / step).max()
         assert worst <= 1.0 + 1e-9, f"a frame {worst:.2f}x over the per-tick velocity limit"
-    # across the outage: the robot's last frame before it and its first after it (at most
+    # across each outage: the robot's last frame before it and its first after it (at most
     # one frame may be lost in the pty when the adapter goes)
-    gap = np.abs(segments[-1][0] - segments[-2][-1]) / step
-    assert gap.max() <= 2.0 + 1e-9, f"reconnection stepped {gap.max():.2f}x the per-tick limit"
+    for before, after_gap in zip(segments, segments[1:]):
+        gap = np.abs(after_gap[0] - before[-1]) / step
+        assert gap.max() <= 2.0 + 1e-9, f"reconnection stepped {gap.max():.2f}x the per-tick limit"
     assert len(segments[-1]) > 60                          # frames flow again after the resume
