@@ -76,6 +76,13 @@ rules:                        # episode rules (thesis 5.3.2, appendix C)
   language: en                # stop-word list of the keyword scorer
   fallback_sentence: "Can you say it one more time, please?"
   robot_name: Actroid         # written to robot.name at start unless already set
+  budget_s: 0.2               # wall time for one round of rule code (all preconditions + the
+                              # chosen interaction; a posteffect gets the same): a rule over it
+                              # is reported and skipped, the round answers with the others
+  rule_budget_s: 0.05         # one rule's call; slower also counts as an overrun
+  max_overruns: 3             # then the rule is disabled until its file changes (at once if
+                              # it never returns)
+  import_budget_s: 2.0        # one rule file's import at (re)load; over it: that file's error
   locations:                  # places rules point at, robot frame (x left, y up, z forward), m
     bathroom: [1.6, 0.9, 0.8]
     exit: [-1.8, 1.0, 1.2]

@@ -25,9 +25,15 @@ class Clock(ABC):
     async def sleep(self, seconds: float) -> None:
         await self.sleep_until(self.now() + seconds)
 
-    async def run_blocking(self, fn, *args):
-        """Run a blocking call (synthesis, file I/O) in a worker thread; the loop keeps going."""
-        return await asyncio.to_thread(fn, *args)
+    async def run_blocking(self, fn, *args, worker=None, budget_s: float | None = None):
+        """Run a blocking call (synthesis, file I/O) in a worker thread; the loop keeps going.
+
+        With `worker` (a bounded.BoundedWorker, or anything with the same `run`), the call
+        goes to that worker under `budget_s` of wall time instead of asyncio's default
+        executor, whose threads shutdown joins: code that may hang (rules) goes there."""
+        if worker is None:
+            return await asyncio.to_thread(fn, *args)
+        return await worker.run(fn, *args, budget_s=budget_s)
 
 
 class MonotonicClock(Clock):
@@ -83,10 +89,10 @@ class VirtualClock(Clock):
             self._wakeup.set()
         await fut
 
-    async def run_blocking(self, fn, *args):
-        self._busy += 1
+    async def run_blocking(self, fn, *args, worker=None, budget_s: float | None = None):
+        self._busy += 1  # a budget is wall time: simulated time stands still meanwhile too
         try:
-            return await asyncio.to_thread(fn, *args)
+            return await super().run_blocking(fn, *args, worker=worker, budget_s=budget_s)
         finally:
             self._busy -= 1
             if self._wakeup is not None:

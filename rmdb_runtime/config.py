@@ -123,6 +123,10 @@ RULES_SCHEMA = {
     "fallback_sentence": (str, "Can you say it one more time, please?", None),
     "robot_name": (str, "Actroid", None),
     "locations": (dict, {}, _locations_check),
+    "budget_s": (float, 0.2, _positive),        # wall time of one selection round (and of a posteffect)
+    "rule_budget_s": (float, 0.05, _positive),  # one rule's call: slower counts as an overrun
+    "max_overruns": (int, 3, _positive),        # overruns before a rule is disabled until its file changes
+    "import_budget_s": (float, 2.0, _positive), # one rule file's import at (re)load
 }
 def _hsv_ranges_check(v):
     if not isinstance(v, dict) or not v:
@@ -214,6 +218,10 @@ class RulesConfig:
     robot_name: str = "Actroid"
     locations: dict = field(default_factory=dict)
     stopwords_file: str | None = None
+    budget_s: float = 0.2
+    rule_budget_s: float = 0.05
+    max_overruns: int = 3
+    import_budget_s: float = 2.0
 
 
 @dataclass

@@ -35,12 +35,14 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Mapping
 
+from .bounded import BoundedWorker, BudgetExceeded
 from .errors import RmdbError
 from .kv import decode_bool, decode_float, decode_json, encode_bool
 
 log = logging.getLogger("rmdb.rules")
 
 FALLBACK_SENTENCE = "Can you say it one more time, please?"
+DEFAULT_IMPORT_BUDGET_S = 2.0  # a rule file's import (compile + exec) longer than this is an error
 EYE_HEIGHT_M = 0.67  # robot frame (pelvis origin): where gaze angles are measured from
 
 
@@ -277,10 +279,17 @@ class _Loaded:
 class RuleSet:
     """All rules of a directory. poll() reloads what changed: a new or edited file replaces
     its rules only if it loads; a deleted file's rules go; a broken file keeps its previous
-    version (or stays out) and its error is kept in `errors`."""
+    version (or stays out) and its error is kept in `errors`.
 
-    def __init__(self, directory: str | Path):
+    Each file is imported on a `BoundedWorker` with `import_budget_s`: an import that loops
+    or blocks is reported as that file's error (file and line where known), the other files
+    still load, and it is retried only when it changes. A file must resolve inside the
+    directory: a symlink pointing outside is refused."""
+
+    def __init__(self, directory: str | Path, import_budget_s: float = DEFAULT_IMPORT_BUDGET_S):
         self.directory = Path(directory)
+        self.import_budget_s = import_budget_s
+        self.loader = BoundedWorker("rmdb-rule-import")
         self.files: dict[Path, _Loaded] = {}
         self.errors: dict[Path, str] = {}
         self._stamp: dict[Path, tuple[int, int]] = {}
@@ -289,6 +298,24 @@ class RuleSet:
 
     def rules(self) -> list[Rule]:
         return [r for p in sorted(self.files) for r in self.files[p].rules]
+
+    def _refuse_outside(self, path: Path) -> None:
+        real, root = path.resolve(), self.directory.resolve()
+        if not real.is_relative_to(root):
+            raise RuleError(f"{path}: refused: resolves to {real}, outside the rule directory {root} "
+                            "(rule files must live in rules.directory)")
+
+    def _load(self, path: Path) -> list[Rule]:
+        """load_rule_file under the import budget; RuleError for every failure."""
+        try:
+            return self.loader.call(load_rule_file, path, budget_s=self.import_budget_s)
+        except BudgetExceeded as exc:
+            line = exc.line_in(str(path))
+            where = f"{path}:{line}" if line else str(path)
+            how = ("blocked past the grace period; its import thread was abandoned"
+                   if exc.abandoned else "interrupted")
+            raise RuleError(f"{where}: import did not finish within {self.import_budget_s} s "
+                            f"({how}); the file is retried when it changes") from None
 
     def poll(self) -> bool:
         """Reload changed files; True when the rule set changed."""
@@ -305,18 +332,22 @@ class RuleSet:
             if self._stamp.get(path) == stamp:
                 continue
             self._stamp[path] = stamp
-            digest = hashlib.sha256(path.read_bytes()).hexdigest()
             old = self.files.get(path)
-            if old is not None and old.digest == digest and path not in self.errors:
-                continue
             try:
-                rules = load_rule_file(path)
-            except RuleError as exc:
-                if self.errors.get(path) != str(exc):
+                self._refuse_outside(path)
+                digest = hashlib.sha256(path.read_bytes()).hexdigest()
+                if old is not None and old.digest == digest and path not in self.errors:
+                    continue
+                rules = self._load(path)
+            except (RuleError, OSError) as exc:
+                msg = str(exc) if isinstance(exc, RuleError) else f"{path}: {exc}"
+                if self.errors.get(path) != msg:
                     log.error("rule file rejected (%s): %s", "keeping previous version" if old
-                              else "not loaded", exc)
-                self.errors[path] = str(exc)
+                              else "not loaded", msg)
+                self.errors[path] = msg
                 continue
+            for r in rules:
+                r._rmdb_digest = digest  # a rule disabled at run time comes back when this changes
             self.errors.pop(path, None)
             self.files[path] = _Loaded(digest, rules)
             log.info("rules %s: %s", "reloaded" if old else "loaded", path.name)
@@ -381,8 +412,15 @@ def select(rules: list[Rule], ctx: Context, fallback: str = FALLBACK_SENTENCE,
         except Exception as exc:  # noqa: BLE001
             if on_error:
                 on_error(best, exc)
+    return fallback_choice(ctx, fallback, scores)
+
+
+def fallback_choice(ctx: Context, fallback: str = FALLBACK_SENTENCE,
+                    scores: dict[str, float] | None = None) -> Choice | None:
+    """What a round without a usable rule answers: the fallback sentence, facing the
+    speaker, for an utterance; None (nothing to do) for other events."""
     if ctx.event == "utterance":
         direction = ctx.speaker_direction()
         gestures = [gesture("GAZE", phi=direction[0], theta=direction[1])] if ctx.speaker else []
-        return Choice(None, 0.0, Interaction(gestures, fallback, Emotion.NORMAL), scores)
+        return Choice(None, 0.0, Interaction(gestures, fallback, Emotion.NORMAL), dict(scores or {}))
     return None

@@ -34,6 +34,8 @@ from .performer import Performer
 from .motion.transition import TransitionPlanner
 from .robot import load_description
 from .robot.collision import SelfCollisionChecker
+from .bounded import BoundedWorker
+from .rule_budget import RuleGuard
 from .rules import Person, RuleSet
 from .selector import Event, InteractionLog, Selector
 
@@ -78,7 +80,9 @@ class Runtime:
             remote.warm_up()
         self.executor = Executor(self.robot, self.driver, self.clock, config.executor, planner, remote)
         self.library = library_from_config(config, self.robot)
-        self.ruleset = RuleSet(config.rules.directory)
+        self.ruleset = RuleSet(config.rules.directory, config.rules.import_budget_s)
+        self.rule_guard = RuleGuard.from_config(config.rules)
+        self.rule_reloader = BoundedWorker("rmdb-rule-reload")  # a daemon thread: never joined at exit
         self.speech = make_speech(config.tts, self.clock, config.executor.rate_hz)
         self.performer = Performer(self.executor, self.library, self.speech, self.clock,
                                    parametric=config.rules.parametric,
@@ -126,7 +130,7 @@ class Runtime:
             log.error("KV store not reachable at start (%s); continuing, it reconnects on use", exc)
         self.selector = Selector(self.ruleset, self.kv, self.performer, self.clock,
                                  self.interaction_log, self.config.rules.locations,
-                                 self.config.rules.fallback_sentence)
+                                 self.config.rules.fallback_sentence, self.rule_guard)
         self.driver.open()
         self.driver.warm_up()  # numba kernels compile (or load from cache) before the first tick
         # everything built so far lives as long as the daemon: keep it out of the collector's
@@ -285,8 +289,10 @@ class Runtime:
     async def _watch_rules(self) -> None:
         while True:
             await self.clock.sleep(self.config.rules.poll_s)
-            # file I/O and compiling stay off the loop (a virtual clock stands still meanwhile)
-            await self.clock.run_blocking(self.ruleset.poll)
+            # file I/O and compiling stay off the loop (a virtual clock stands still meanwhile),
+            # on our own daemon thread, not asyncio's executor that shutdown joins; each file's
+            # import is bounded inside poll()
+            await self.clock.run_blocking(self.ruleset.poll, worker=self.rule_reloader)
 
     async def _select_loop(self) -> None:
         while True:
@@ -342,7 +348,9 @@ class Runtime:
         return {
             "rules": {"loaded": len(self.ruleset.rules()), "errors": len(self.ruleset.errors),
                       "interactions": self.selector.count if self.selector else 0,
-                      "rule_errors": self.selector.rule_errors if self.selector else 0},
+                      "rule_errors": self.selector.rule_errors if self.selector else 0,
+                      "overruns": self.rule_guard.overruns,
+                      "disabled": self.rule_guard.status()["disabled"]},
             "restarts": dict(self.restarts),
             "pid": os.getpid(),
             "uptime_s": time.monotonic() - self.started_s,
@@ -466,7 +474,8 @@ class Runtime:
     async def _rules_status(self, args: dict) -> dict:
         return {"rules": [n for n in (r.__class__.__name__ for r in self.ruleset.rules())],
                 "errors": {str(k): v for k, v in self.ruleset.errors.items()},
-                "generation": self.ruleset.generation}
+                "generation": self.ruleset.generation,
+                "budget": self.rule_guard.status()}
 
     async def _stop(self, args: dict) -> dict:
         self.executor.stop("stop command")

@@ -18,7 +18,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .kv import ConflictError, KVError, KVStore
-from .rules import Context, Person, RuleSet, Snapshot, rule_error, rule_name, select
+from .rule_budget import RuleGuard
+from .rules import Context, Person, RuleSet, Snapshot, rule_error, rule_name
 
 log = logging.getLogger("rmdb.selector")
 
@@ -57,8 +58,10 @@ class InteractionLog:
 
 class Selector:
     def __init__(self, ruleset: RuleSet, kv: KVStore, performer, clock, interaction_log: InteractionLog,
-                 locations: dict | None = None, fallback: str | None = None):
+                 locations: dict | None = None, fallback: str | None = None,
+                 guard: RuleGuard | None = None):
         self.ruleset = ruleset
+        self.guard = guard or RuleGuard()  # rule code runs bounded, off the loop
         self.kv = kv
         self.performer = performer
         self.clock = clock
@@ -83,7 +86,8 @@ class Selector:
                       speaker=event.speaker, people=tuple(event.people), now_s=self.clock.now(),
                       kv=snapshot, locations=self.locations, newcomer=event.newcomer)
         kwargs = {"fallback": self.fallback} if self.fallback else {}
-        choice = select(self.ruleset.rules(), ctx, on_error=self._on_rule_error, **kwargs)
+        choice = await self.guard.select(self.ruleset.rules(), ctx, self.clock,
+                                         on_error=self._on_rule_error, **kwargs)
         if choice is None:
             return None
         selected_s = self.clock.now()
@@ -93,8 +97,10 @@ class Selector:
             read_keys = set(snapshot.read_keys)
             ctx.writes.clear()
             try:
-                choice.rule.posteffect(ctx)
-                posteffect = await self._commit(ctx.writes, read_keys, data)
+                if await self.guard.posteffect(choice.rule, ctx, self.clock):
+                    posteffect = await self._commit(dict(ctx.writes), read_keys, data)
+                else:
+                    posteffect = "over_budget"  # its writes are dropped
             except Exception as exc:  # noqa: BLE001 - a posteffect that raises writes nothing
                 self._on_rule_error(choice.rule, exc)
                 posteffect = "error"
