@@ -157,13 +157,17 @@ def cmd_person(args) -> int:
 
 
 def cmd_rules(args) -> int:
+    from .rule_audit import scan_file
     from .rules import RuleSet
 
     directory = Path(args.directory) if args.directory else _config(args).rules.directory
     rs = RuleSet(directory)
     rules = rs.rules()
+    files = sorted(directory.glob("*.py")) if directory.is_dir() else []
+    powers = {p.name: found for p in files if not p.name.startswith(("_", ".")) and (found := scan_file(p))}
     report = {"directory": str(directory), "rules": [f"{r._rmdb_file.name}:{type(r).__name__}" for r in rules],
-              "errors": {str(k): v for k, v in rs.errors.items()}}
+              "errors": {str(k): v for k, v in rs.errors.items()}, "powers": powers,
+              "note": RULES_ARE_TRUSTED}
     if args.json:
         _emit_json(report, args.json)
     else:
@@ -171,8 +175,17 @@ def cmd_rules(args) -> int:
             print(f"ok    {name}")
         for path, err in report["errors"].items():
             print(f"error {err}")
-        print(f"{len(rules)} rules loaded, {len(rs.errors)} files with errors")
+        for name, found in powers.items():
+            for what in found:
+                print(f"uses  {name} {what}")
+        print(f"{len(rules)} rules loaded, {len(rs.errors)} files with errors, "
+              f"{len(powers)} files using powerful modules or calls")
+        print(f"note: {RULES_ARE_TRUSTED}")
     return EXIT_FAILED if rs.errors else 0
+
+
+RULES_ARE_TRUSTED = ("rules are trusted code: they run inside the daemon with its permissions; "
+                     "rules.budget_s bounds how long they run, not what they can do")
 
 
 def cmd_say(args) -> int:

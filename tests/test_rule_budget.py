@@ -178,3 +178,44 @@ def test_a_runtime_with_a_sleeping_and_a_looping_rule_still_answers(tmp_path):
     assert status["rules"]["overruns"] == 4  # sleepy once (then disabled), loopy three times
     assert set(status["rules"]["disabled"]) == {"zz_sleepy.Bad", "zz_loopy.Bad"}
     assert rules_status["budget"]["disabled"] == status["rules"]["disabled"]
+
+
+def test_the_audit_names_powerful_modules_and_calls_by_line():
+    from rmdb_runtime.rule_audit import scan_source
+
+    found = scan_source(
+        "import os\n"
+        "import subprocess as sp\n"
+        "from socket import create_connection\n"
+        "from pathlib import Path\n"
+        "def f(ctx):\n"
+        "    os.system('ls')\n"
+        "    sp.run(['ls'])\n"
+        "    create_connection(('x', 1))\n"
+        "    open('/tmp/x', 'w')\n"
+        "    open('/tmp/y')\n"
+        "    Path('/tmp/z').write_text('hi')\n"
+        "    eval('1')\n"
+        "    'a'.replace('a', 'b')\n"
+        "    os.path.join('a', 'b')\n")
+    text = "\n".join(found)
+    for expected in ("line 1: import os", "line 2: import subprocess", "line 6: os.system()",
+                     "line 7: subprocess.run()", "line 8: socket.create_connection()",
+                     "line 9: open() for writing", "line 11: .write_text()", "line 12: eval()"):
+        assert expected in text, (expected, found)
+    assert "line 10" not in text and "line 13" not in text and "line 14" not in text
+
+
+def test_rules_check_lists_powers_and_says_rules_are_trusted(tmp_path):
+    from conftest import rmdb
+
+    (tmp_path / "hello.py").write_text(HELLO)
+    (tmp_path / "shell.py").write_text(HELLO.replace("Hello", "Shell").replace(
+        "return ctx.score_any", "__import__('os').system('true')\n        return ctx.score_any").replace(
+        "import time\n", "import os\n"))
+    r = rmdb("rules", "check", str(tmp_path))
+    assert r.returncode == 0, r.stderr
+    assert "uses  shell.py line 1: import os" in r.stdout
+    assert "uses  shell.py line 5: __import__() (runs code from a string)" in r.stdout
+    assert "uses  hello.py" not in r.stdout
+    assert "rules are trusted code" in r.stdout
