@@ -12,7 +12,6 @@ never joined, so it never blocks interpreter exit) and a fresh worker takes the 
 from __future__ import annotations
 
 import asyncio
-import concurrent.futures
 import ctypes
 import itertools
 import logging
@@ -57,13 +56,24 @@ class BudgetExceeded(TimeoutError):
 
 
 class _Job:
-    __slots__ = ("fn", "args", "future", "phase")
+    """One call. The worker fills `ok`/`value`, then calls `notify()` (no Future: a round
+    trip must cost tens of microseconds, not hundreds)."""
 
-    def __init__(self, fn, args):
+    __slots__ = ("fn", "args", "notify", "phase", "done", "ok", "value")
+
+    def __init__(self, fn, args, notify):
         self.fn = fn
         self.args = args
-        self.future: concurrent.futures.Future = concurrent.futures.Future()
+        self.notify = notify
         self.phase = _QUEUED
+        self.done = False
+        self.ok = False
+        self.value = None
+
+    def outcome(self):
+        if self.ok:
+            return self.value
+        raise self.value
 
 
 class _Thread:
@@ -78,11 +88,8 @@ class _Thread:
 
     def _loop(self) -> None:
         q, lock = self.owner._queue, self.owner._lock
-        while True:
+        while not self.abandoned:
             try:
-                with lock:
-                    if self.abandoned:
-                        return
                 job = q.get()
                 if job is None:  # close()
                     return
@@ -98,31 +105,34 @@ class _Thread:
                 continue
 
     def _run(self, job: _Job) -> None:
-        lock = self.owner._lock
         try:
             try:
-                outcome = (True, job.fn(*job.args))
+                ok, value = True, job.fn(*job.args)
             except BaseException as exc:  # noqa: BLE001 - handed to the caller as is
-                outcome = (False, exc)
+                ok, value = False, exc
             self._returned(job)
         except BudgetInterrupt as exc:  # arrived after the call returned, before _returned
             self._returned(job)
-            outcome = (False, exc)
-        with lock:
-            self.current = None
-        ok, value = outcome
-        if ok:
-            job.future.set_result(value)
-        else:
-            job.future.set_exception(value)
+            ok, value = False, exc
+        job.ok, job.value, job.done = ok, value, True
+        try:
+            job.notify()
+        except RuntimeError:  # the caller's loop is closed: nobody is waiting any more
+            pass
 
     def _returned(self, job: _Job) -> None:
         with self.owner._lock:
             job.phase = _RETURNED
+            self.current = None
             if self.owner._interrupted.pop(id(job), None):
                 # an interrupt sent while the call ran may still be pending: drop it so it
                 # cannot land in the next call
                 _set_async_exc(self.thread.ident, None)
+
+
+def _wake(waiter) -> None:
+    if not waiter.done():
+        waiter.set_result(None)
 
 
 def _set_async_exc(ident: int | None, exc_type) -> None:
@@ -155,31 +165,28 @@ class BoundedWorker:
 
     # ---- public -------------------------------------------------------------------------
     async def run(self, fn, *args, budget_s: float | None = None):
-        job = self._submit(fn, args)
+        loop = asyncio.get_running_loop()
+        waiter = loop.create_future()
+        job = self._submit(fn, args, lambda: loop.call_soon_threadsafe(_wake, waiter))
         t0 = time.perf_counter()
-        fut = asyncio.wrap_future(job.future)
-        try:
-            done, _ = await asyncio.wait({fut}, timeout=budget_s)
-        except asyncio.CancelledError:
-            self._interrupt(job)  # our caller is going away: stop the call, do not wait for it
-            raise
-        if done:
-            return fut.result()
-        stack = self._interrupt(job)
-        done, _ = await asyncio.wait({fut}, timeout=self.grace_s)
-        if done and not fut.cancelled():
-            fut.exception()  # retrieved: the call's own outcome no longer matters
-        raise self._exceeded(job, budget_s, t0, stack, came_back=bool(done))
+        if not await self._wait(loop, waiter, budget_s, job):
+            stack = self._interrupt(job)
+            waiter = loop.create_future()
+            if not job.done:
+                job.notify = lambda: loop.call_soon_threadsafe(_wake, waiter)
+                await self._wait(loop, waiter, self.grace_s, job)
+            raise self._exceeded(job, budget_s, t0, stack, came_back=job.done)
+        return job.outcome()
 
     def call(self, fn, *args, budget_s: float | None = None):
-        job = self._submit(fn, args)
+        event = threading.Event()
+        job = self._submit(fn, args, event.set)
         t0 = time.perf_counter()
-        done, _ = concurrent.futures.wait([job.future], timeout=budget_s)
-        if done:
-            return job.future.result()
+        if event.wait(budget_s):
+            return job.outcome()
         stack = self._interrupt(job)
-        done, _ = concurrent.futures.wait([job.future], timeout=self.grace_s)
-        raise self._exceeded(job, budget_s, t0, stack, came_back=bool(done))
+        event.wait(self.grace_s)
+        raise self._exceeded(job, budget_s, t0, stack, came_back=job.done)
 
     def close(self) -> None:
         """Let the current worker exit once idle (a stuck one is simply left behind)."""
@@ -191,12 +198,26 @@ class BoundedWorker:
                 "worker": self._worker.thread.name}
 
     # ---- internals ----------------------------------------------------------------------
-    def _submit(self, fn, args) -> _Job:
+    def _submit(self, fn, args, notify) -> _Job:
         if self._closed:
             raise RuntimeError(f"{self.name} is closed")
-        job = _Job(fn, args)
+        job = _Job(fn, args, notify)
         self._queue.put(job)
         return job
+
+    async def _wait(self, loop, waiter, timeout_s: float | None, job: _Job) -> bool:
+        """True when the job finished within timeout_s. A cancelled caller stops the job
+        (interrupt, no grace wait) and is cancelled."""
+        timer = loop.call_later(timeout_s, _wake, waiter) if timeout_s is not None else None
+        try:
+            await waiter
+        except asyncio.CancelledError:
+            self._interrupt(job)
+            raise
+        finally:
+            if timer is not None:
+                timer.cancel()
+        return job.done
 
     def _interrupt(self, job: _Job) -> list:
         """Stop `job`: skip it if still queued, else raise BudgetInterrupt in its thread.

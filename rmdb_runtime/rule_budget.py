@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import logging
 import math
-import threading
 import time
 from dataclasses import dataclass
 
@@ -35,17 +34,18 @@ class Disabled:
 
 
 class _Round:
-    """One round's progress, shared by the worker (which writes) and the loop (which reads
-    after the worker returned or was given up on). `attempt` fences off a worker that was
-    abandoned and returns later: it sees a newer attempt and stops touching the round."""
+    """One round's progress, written by the worker and read by the loop once the worker has
+    returned, been interrupted or been given up on. `at` is the index of the rule whose code
+    runs (-1: the winner's interaction), None between rules: a timeout blames exactly that rule. `attempt` fences off a
+    worker that was abandoned and comes back later: it sees a newer attempt and stops.
+    Plain attribute writes, no lock per rule: 200 rules must stay well under a millisecond."""
 
     def __init__(self, rules: list[Rule], ctx: Context):
         self.rules = rules
         self.ctx = ctx
-        self.lock = threading.Lock()
         self.attempt = 0
         self.index = 0  # next precondition to evaluate
-        self.running: Rule | None = None
+        self.at: int | None = None
         self.phase = "precondition"
         self.scores: dict[str, float] = {}
         self.best: Rule | None = None
@@ -57,62 +57,54 @@ class _Round:
 
 def _evaluate(rnd: _Round, attempt: int, rule_budget_s: float) -> None:
     """Runs on the worker: the preconditions from rnd.index on, then the winner's interaction."""
-    ctx = rnd.ctx
-    while True:
-        with rnd.lock:
-            if rnd.attempt != attempt:
-                return
-            if rnd.index >= len(rnd.rules):
-                break
-            order, rule = rnd.index, rnd.rules[rnd.index]
-            rnd.running = rule
-        t0 = time.perf_counter()
-        err, score = None, 0.0
+    ctx, rules, perf = rnd.ctx, rnd.rules, time.perf_counter
+    scores, best, best_key = rnd.scores, rnd.best, rnd.best_key
+    for order in range(rnd.index, len(rules)):
+        rule = rules[order]
+        rnd.at = order
+        t0 = perf()
+        err = None
         try:
             score = float(rule.precondition(ctx))
             if not math.isfinite(score):
                 raise ValueError(f"precondition returned {score}")
         except Exception as exc:  # noqa: BLE001 - a bad rule must not stop selection
             err = exc
-        took_s = time.perf_counter() - t0
-        with rnd.lock:
-            if rnd.attempt != attempt:
-                return
-            rnd.running = None
-            rnd.index += 1
-            if took_s > rule_budget_s:
-                rnd.slow.append((rule, took_s))
-            elif err is not None:
-                rnd.errors.append((rule, err))
-            else:
-                rnd.scores[rule_name(rule)] = score
-                key = (score, rule.priority, -order)
-                if score > 0 and (rnd.best_key is None or key > rnd.best_key):
-                    rnd.best, rnd.best_key = rule, key
-    best = rnd.best
-    if best is None:
-        return
-    with rnd.lock:
+        took_s = perf() - t0
         if rnd.attempt != attempt:
             return
-        rnd.running, rnd.phase = best, "interaction"
-    t0 = time.perf_counter()
+        if took_s > rule_budget_s:
+            rnd.slow.append((rule, took_s))
+        elif err is not None:
+            rnd.errors.append((rule, err))
+        else:
+            scores[rule_name(rule)] = score
+            key = (score, rule.priority, -order)
+            if score > 0 and (best_key is None or key > best_key):
+                best, best_key = rule, key
+                rnd.best, rnd.best_key = best, best_key
+        rnd.index = order + 1
+        rnd.at = None
+    if best is None:
+        return
+    rnd.phase = "interaction"
+    rnd.at = -1
+    t0 = perf()
     err, interaction = None, None
     try:
         interaction = best.interaction(ctx)
     except Exception as exc:  # noqa: BLE001
         err = exc
-    took_s = time.perf_counter() - t0
-    with rnd.lock:
-        if rnd.attempt != attempt:
-            return
-        rnd.running = None
-        if took_s > rule_budget_s:
-            rnd.slow.append((best, took_s))
-        elif err is not None:
-            rnd.errors.append((best, err))
-        else:
-            rnd.interaction = interaction
+    took_s = perf() - t0
+    if rnd.attempt != attempt:
+        return
+    rnd.at = None
+    if took_s > rule_budget_s:
+        rnd.slow.append((best, took_s))
+    elif err is not None:
+        rnd.errors.append((best, err))
+    else:
+        rnd.interaction = interaction
 
 
 def _timed(fn, ctx) -> float:
@@ -160,25 +152,23 @@ class RuleGuard:
                      on_error=None) -> Choice | None:
         """rules.select's round (argmax of preconditions, then the interaction), bounded."""
         rnd = _Round([r for r in self.active(rules) if ctx.event in r.events], ctx)
-        while True:
+        for _ in range(len(rnd.rules) + 2):  # each retry skips a rule or ends the round
             try:
                 await clock.run_blocking(_evaluate, rnd, rnd.attempt, self.rule_budget_s,
                                          worker=self.worker, budget_s=self.budget_s)
                 break
             except BudgetExceeded as exc:
-                with rnd.lock:
-                    rnd.attempt += 1
-                    culprit, phase = rnd.running, rnd.phase
-                    rnd.running = None
-                    if phase == "precondition":
-                        rnd.index += 1  # skip it; the next attempt goes on after it
-                if culprit is None:
-                    log.error("rule round over budget outside any rule: %s", exc)
-                    break
+                rnd.attempt += 1  # the worker is back (interrupted) or abandoned: fenced off
+                at, phase, rnd.at = rnd.at, rnd.phase, None
+                if at is None:  # time ran out between two rules: go on where it stopped
+                    log.warning("rule round over budget between rules (%s); continuing", exc)
+                    continue
+                culprit = rnd.best if at < 0 else rnd.rules[at]
                 self._overrun(culprit, f"{phase} did not finish within the round's {self.budget_s} s",
                               exc.abandoned)
                 if phase != "precondition":
-                    break
+                    break  # the winner's interaction failed: the fallback answers
+                rnd.index = at + 1  # skip it; the others still compete
         for rule, took_s in rnd.slow:
             self._overrun(rule, f"took {took_s * 1e3:.0f} ms, over its {self.rule_budget_s * 1e3:.0f} ms "
                           "share", False)
