@@ -161,7 +161,7 @@ class BoundedWorker:
         self._lock = threading.Lock()
         self._interrupted: dict[int, bool] = {}
         self._closed = False
-        self._worker = _Thread(self, f"{name}-{next(self._ids)}")
+        self._worker: _Thread | None = None  # started on first use: idle RuleSets cost no thread
 
     # ---- public -------------------------------------------------------------------------
     async def run(self, fn, *args, budget_s: float | None = None):
@@ -195,13 +195,17 @@ class BoundedWorker:
 
     def status(self) -> dict:
         return {"timeouts": self.timeouts, "abandoned_workers": self.abandoned,
-                "worker": self._worker.thread.name}
+                "worker": self._worker.thread.name if self._worker else None}
 
     # ---- internals ----------------------------------------------------------------------
     def _submit(self, fn, args, notify) -> _Job:
         if self._closed:
             raise RuntimeError(f"{self.name} is closed")
         job = _Job(fn, args, notify)
+        if self._worker is None:
+            with self._lock:
+                if self._worker is None:
+                    self._worker = _Thread(self, f"{self.name}-{next(self._ids)}")
         self._queue.put(job)
         return job
 

@@ -30,6 +30,8 @@ def test_a_call_within_budget_returns_its_value_and_its_exceptions():
 
 def test_budget_hit_interrupts_a_pure_python_while_true_and_keeps_the_worker():
     w = BoundedWorker(grace_s=0.5)
+    assert w.status()["worker"] is None  # no thread until the first call
+    w.call(int, budget_s=1.0)
     first = w.status()["worker"]
     t0 = time.perf_counter()
     with pytest.raises(BudgetExceeded) as info:
@@ -57,6 +59,7 @@ def test_an_interrupt_is_not_swallowed_by_except_exception():
 
 def test_a_sleeping_call_is_abandoned_and_a_fresh_worker_replaces_it():
     w = BoundedWorker(grace_s=0.1)
+    w.call(int, budget_s=1.0)
     first = w.status()["worker"]
     release = threading.Event()
     t0 = time.perf_counter()
