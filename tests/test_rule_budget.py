@@ -219,3 +219,30 @@ def test_rules_check_lists_powers_and_says_rules_are_trusted(tmp_path):
     assert "uses  shell.py line 5: __import__() (runs code from a string)" in r.stdout
     assert "uses  hello.py" not in r.stdout
     assert "rules are trusted code" in r.stdout
+
+
+def test_virtual_time_stands_still_while_a_round_runs_over_budget(tmp_path):
+    (tmp_path / "loopy.py").write_text(_bad("while True: pass"))
+    rs = RuleSet(tmp_path)
+    guard = RuleGuard(budget_s=0.1)
+
+    async def main():
+        clock = VirtualClock()
+        pump = asyncio.create_task(clock.run())
+        woke = []
+
+        async def sleeper():
+            await clock.sleep(0.001)  # due at once: the pump would jump to it if it could
+            woke.append(clock.now())
+
+        task = asyncio.create_task(sleeper())
+        before = clock.now()
+        await guard.select(rs.rules(), ctx_for("hi"), clock)  # ~0.1 s of wall time
+        during = (clock.now(), list(woke))
+        await task
+        pump.cancel()
+        return before, during, woke
+
+    before, (after_round, woke_during), woke = asyncio.run(main())
+    assert after_round == before and woke_during == []  # deterministic: no simulated time passed
+    assert woke == [0.001]
