@@ -160,8 +160,9 @@ def cmd_rules(args) -> int:
     from .rule_audit import scan_file
     from .rules import RuleSet
 
-    directory = Path(args.directory) if args.directory else _config(args).rules.directory
-    rs = RuleSet(directory)
+    cfg = None if args.directory else _config(args)
+    directory = Path(args.directory) if args.directory else cfg.rules.directory
+    rs = RuleSet(directory, *([cfg.rules.import_budget_s] if cfg else []))
     rules = rs.rules()
     files = sorted(directory.glob("*.py")) if directory.is_dir() else []
     powers = {p.name: found for p in files if not p.name.startswith(("_", ".")) and (found := scan_file(p))}
