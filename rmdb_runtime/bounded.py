@@ -172,8 +172,8 @@ class BoundedWorker:
         if not await self._wait(loop, waiter, budget_s, job):
             stack = self._interrupt(job)
             waiter = loop.create_future()
-            if not job.done:
-                job.notify = lambda: loop.call_soon_threadsafe(_wake, waiter)
+            job.notify = lambda: loop.call_soon_threadsafe(_wake, waiter)  # before reading done:
+            if not job.done:  # a worker finishing now then calls the new notify
                 await self._wait(loop, waiter, self.grace_s, job)
             raise self._exceeded(job, budget_s, t0, stack, came_back=job.done)
         return job.outcome()
