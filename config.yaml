@@ -42,14 +42,14 @@ driver:
     interface: socketcan      # any python-can interface: socketcan, pcan, kvaser, virtual...
     channel: can0
     bitrate: 1000000
-    channel_map: drivers/channel_map.yaml
+    channel_map: null         # null: the packaged map (rmdb_runtime/drivers/channel_map.yaml); a copy for your calibration
     reconnect_initial_s: 0.1
     reconnect_max_s: 5.0
   serial:
     url: /dev/ttyUSB0         # any pyserial URL: /dev/ttyUSB0, loop://, socket://host:port
     baudrate: 115200
     write_timeout_s: 0.02
-    channel_map: drivers/channel_map.yaml
+    channel_map: null
     reconnect_initial_s: 0.1
     reconnect_max_s: 5.0
 

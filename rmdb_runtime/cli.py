@@ -68,7 +68,7 @@ WAIT_TIMEOUT_S = 120.0       # ... unless the request waits for a gesture or an 
 def _call(args, cmd: str, payload: dict | None = None, waits: bool = False) -> dict:
     """One request to the daemon; every failure is one clear line (NoDaemonError: exit 3,
     RmdbError: exit 1), never a traceback."""
-    from .control import request
+    from .daemon.control import request
 
     timeout_s = getattr(args, "timeout", None) or (WAIT_TIMEOUT_S if waits else REQUEST_TIMEOUT_S)
     reply = request(_socket_path(args), cmd, payload, timeout_s=timeout_s)
@@ -87,7 +87,7 @@ def _parse_value(text: str):
 
 # ---- commands ----------------------------------------------------------------------------------
 def cmd_run(args) -> int:
-    from .runtime import run_daemon
+    from .daemon.app import run_daemon
 
     cfg = _config(args)
     logging.getLogger().setLevel(cfg.log_level)
@@ -165,8 +165,8 @@ def cmd_person(args) -> int:
 
 
 def cmd_rules(args) -> int:
-    from .rule_audit import scan_file
-    from .rules import RuleSet
+    from .interaction.audit import scan_file
+    from .interaction.rules import RuleSet
 
     cfg = None if args.directory else _config(args)
     directory = Path(args.directory) if args.directory else cfg.rules.directory
@@ -206,7 +206,7 @@ def cmd_say(args) -> int:
 
 
 def cmd_demo(args) -> int:
-    from .demo import run_demo
+    from .experiments.demo import run_demo
 
     speed = args.speed if args.speed and args.speed > 0 else None
     summary = run_demo(args.scenario, args.config, speed, args.out, args.system, gif=not args.no_gif)
@@ -217,7 +217,7 @@ def cmd_demo(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from .report import format_table, report
+    from .experiments.report import format_table, report
 
     rep = report(args.logs, args.plots)
     print(format_table(rep), file=sys.stderr if args.json in (None, "-") and args.json is not None else sys.stdout)
@@ -228,8 +228,8 @@ def cmd_report(args) -> int:
 
 def cmd_experiment(args) -> int:
     """The four systems of chapter 6 on one scenario, then their report."""
-    from .demo import SYSTEMS, run_demo
-    from .report import format_table, report
+    from .experiments.demo import SYSTEMS, run_demo
+    from .experiments.report import format_table, report
 
     out = Path(args.out)
     logs = []
@@ -360,8 +360,8 @@ def cmd_render(args) -> int:
     import numpy as np
 
     from .config import load_config
-    from .gesture_library import library_from_config
-    from .plots import robot_gif
+    from .motiondb.library import library_from_config
+    from .experiments.plots import robot_gif
     from .robot import load_description
 
     cfg = load_config(args.config)
@@ -390,7 +390,8 @@ def cmd_db(args) -> int:
         return 0
     if args.db_cmd in ("build", "info"):
         from .config import load_config
-        from .motion import database, db_build
+        from .motiondb import build as db_build
+        from .motiondb import store as database
 
         if args.db_cmd == "info":
             from .robot import load_description
@@ -405,13 +406,13 @@ def cmd_db(args) -> int:
                           f"  {g['origin']:<9} {ranges}")
                 return 0
         else:
-            from .gesture_library import GestureLibrary
+            from .motiondb.library import GestureLibrary
             from .robot import load_description
 
             cfg = load_config(args.config)
             robot = load_description(cfg.robot_description)
             lib = GestureLibrary(robot, cfg.gestures_directory, cfg.executor.rate_hz)
-            from .motion.build_spec import load_build_spec
+            from .motiondb.build_spec import load_build_spec
 
             spec = load_build_spec(args.build_spec, args.data)
             result = db_build.build(args.out, spec, robot, lib, progress=lambda m: print(m, file=sys.stderr))
@@ -473,7 +474,7 @@ def _db_retarget(args) -> dict:
     from .motion.mocap.load import LoadOptions, load_capture, parse_source
     from .motion.mocap.skeleton_map import load_skeleton_map
     from .motion.retarget import retarget
-    from .plots import robot_gif
+    from .experiments.plots import robot_gif
     from .robot import load_description
 
     cfg = load_config(args.config)
@@ -509,12 +510,12 @@ def cmd_plot(args) -> int:
         print(f"wrote {info['out']}")
         return 0
     if args.plot_cmd == "coverage":
-        from .plots import plot_coverage
+        from .experiments.plots import plot_coverage
 
         info = plot_coverage(args.out, args.gesture, args.n, args.samples, config_path=args.config)
         print(f"wrote {info['out']} (n = {info['n']}, mean error {info['mean_error']:.3f} {info['unit']})")
         return 0
-    from .plots import plot_transition
+    from .experiments.plots import plot_transition
 
     info = plot_transition(args.out, args.from_, args.to, args.at, config_path=args.config)
     print(f"wrote {info['out']} ({info['method']}, {info['transition_frames']} frames)")
@@ -754,7 +755,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(stream=sys.stderr, level=logging.INFO, format=LOG_FORMAT)
     args = build_parser().parse_args(argv)
-    from .control import NoDaemonError
+    from .daemon.control import NoDaemonError
 
     try:
         return args.func(args)

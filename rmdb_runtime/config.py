@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import ConfigError
-from .executor import LAYER_PARTS, ExecutorConfig
+from .daemon.executor import LAYER_PARTS, ExecutorConfig
 from .yamlio import MAX_YAML_BYTES, YamlDocument, format_key_path, load_strict_yaml
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -62,7 +62,7 @@ MOCK_SCHEMA = {
 _RECONNECT = {
     "reconnect_initial_s": (float, 0.1, _positive),
     "reconnect_max_s": (float, 5.0, _positive),
-    "channel_map": (str, "drivers/channel_map.yaml", None),
+    "channel_map": (str, None, None),  # None: the packaged map (drivers/channel_map.yaml)
 }
 CAN_SCHEMA = {
     "interface": (str, "socketcan", None),
@@ -452,8 +452,8 @@ def load_config(path: str | os.PathLike | None = None, driver: str | None = None
     gestures = v.section(doc, ("gestures",), GESTURES_SCHEMA)
     logging_ = v.section(doc, ("logging",), LOG_SCHEMA)
     tr = v.section(doc, ("transition",), TRANSITION_SCHEMA)
-    from .motion.rrt import RRTConfig
-    from .motion.transition import TransitionConfig
+    from .motion.planning.rrt import RRTConfig
+    from .motion.planning.transition import TransitionConfig
 
     transition = TransitionConfig(
         blend_threshold_rad=tr["blend_threshold_rad"], search_tolerance_m=tr["search_tolerance_m"],
@@ -467,7 +467,7 @@ def load_config(path: str | os.PathLike | None = None, driver: str | None = None
     rules["locations"] = {k: tuple(float(c) for c in loc) for k, loc in rules["locations"].items()}
     if rules["stopwords_file"]:
         rules["stopwords_file"] = str(_resolve(base, rules["stopwords_file"]))
-    from .keywords import load_stop_words
+    from .interaction.keywords import load_stop_words
 
     try:
         load_stop_words(rules["language"], rules["stopwords_file"])

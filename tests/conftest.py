@@ -83,8 +83,6 @@ def write_config(tmp_path: Path, **overrides) -> Path:
     doc["robot"]["description"] = str(REPO / "database" / "robot.yaml")
     doc["gestures"]["directory"] = str(REPO / "database" / "gestures")
     doc["gestures"]["database"] = str(REPO / "database" / "motion")
-    for drv in ("can", "serial"):
-        doc["driver"][drv]["channel_map"] = str(REPO / "drivers" / "channel_map.yaml")
     doc["control"]["socket_path"] = str(tmp_path / "control.sock")
     doc["rules"]["directory"] = str(REPO / "rules")
     doc["logging"]["interactions_path"] = str(tmp_path / "interactions.jsonl")
@@ -113,7 +111,7 @@ def daemon(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "rmdb_runtime.cli", "--config", str(cfg), "run"],
                             cwd=REPO, stderr=subprocess.PIPE, text=True)
     sock = tmp_path / "control.sock"
-    from rmdb_runtime.control import request
+    from rmdb_runtime.daemon.control import request
 
     for _ in range(1200):  # a first start on a fresh machine compiles the numba kernels
         if proc.poll() is not None:
@@ -223,7 +221,7 @@ async def start_runtime(cfg_path):
     """A Runtime on `cfg_path` running in this loop (virtual clock: as fast as the CPU allows),
     returned once its control server is up, with its task."""
     from rmdb_runtime.config import load_config
-    from rmdb_runtime.runtime import Runtime
+    from rmdb_runtime.daemon.app import Runtime
 
     rt = Runtime(load_config(cfg_path))
     rt.clock_speed = None  # virtual clock: as fast as the CPU allows
@@ -252,7 +250,7 @@ class RealDaemon:
         self._stderr = open(self.stderr_path, "w")
         self.proc = subprocess.Popen([sys.executable, "-m", "rmdb_runtime.cli", "--config", str(cfg), "run"],
                                      cwd=REPO, stderr=self._stderr, text=True)
-        from rmdb_runtime.control import request
+        from rmdb_runtime.daemon.control import request
 
         for _ in range(1200):  # a first start on a fresh machine compiles the numba kernels
             if self.proc.poll() is not None:
@@ -268,7 +266,7 @@ class RealDaemon:
         raise RuntimeError("daemon did not come up")
 
     def request(self, cmd: str, args: dict | None = None, timeout_s: float = 5.0) -> dict:
-        from rmdb_runtime.control import request
+        from rmdb_runtime.daemon.control import request
 
         return request(self.sock, cmd, args, timeout_s=timeout_s)
 

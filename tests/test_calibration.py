@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
 
-from drivers import DEFAULT_CHANNEL_MAP
-from drivers.calibration import load_channel_map
+from rmdb_runtime.drivers import DEFAULT_CHANNEL_MAP
+from rmdb_runtime.drivers.calibration import load_channel_map
 from rmdb_runtime.errors import DriverError
 
 from conftest import random_poses

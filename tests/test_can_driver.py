@@ -5,9 +5,9 @@ import can
 import numpy as np
 import pytest
 
-from drivers import make_driver
-from drivers.calibration import load_channel_map
-from drivers import DEFAULT_CHANNEL_MAP
+from rmdb_runtime.drivers import make_driver
+from rmdb_runtime.drivers.calibration import load_channel_map
+from rmdb_runtime.drivers import DEFAULT_CHANNEL_MAP
 
 from conftest import random_poses, reachable_poses
 

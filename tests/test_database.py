@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from rmdb_runtime.motion.database import load_database
+from rmdb_runtime.motiondb.store import load_database
 from rmdb_runtime.motion.synthesis import ExampleSet
 
 from conftest import REPO, rmdb
@@ -36,8 +36,8 @@ def test_synthesis_from_the_database_reproduces_an_example_at_its_own_parameter(
 
 
 def test_authored_build_is_deterministic_and_measures_parameters_by_kinematics(robot, tmp_path):
-    from rmdb_runtime.gesture_library import GestureLibrary
-    from rmdb_runtime.motion.db_build import build_authored
+    from rmdb_runtime.motiondb.library import GestureLibrary
+    from rmdb_runtime.motiondb.build import build_authored
 
     lib = GestureLibrary(robot, REPO / "database" / "gestures", 30.0)
     skip = set(lib.names()) - {"GAZE", "SHAKE_BOTH"}
@@ -51,16 +51,16 @@ def test_authored_build_is_deterministic_and_measures_parameters_by_kinematics(r
 
 @pytest.mark.data
 def test_captured_gestures_are_found_by_the_classifier_and_retargeted(robot, shared_data):
-    from rmdb_runtime.motion.build_spec import load_build_spec
-    from rmdb_runtime.motion.db_build import build_captured
+    from rmdb_runtime.motiondb.build_spec import load_build_spec
+    from rmdb_runtime.motiondb.build import build_captured
 
-    from rmdb_runtime.motion.build_spec import Clip
+    from rmdb_runtime.motiondb.build_spec import Clip
 
     spec = load_build_spec(REPO / "database" / "build.yaml", shared_data)
     # a labelled clip the robot cannot follow: the overhead "active" wave, beyond the arm limits
     overhead = shared_data / "bandai" / "set2" / "dataset-2_wave-both-hands_active_001.bvh"
     spec.captured["BYEBYE_BOTH"].labelled = [Clip("bvh", overhead, 0.0, 5.0)]
-    from rmdb_runtime.motion.db_build import colliding_examples
+    from rmdb_runtime.motiondb.build import colliding_examples
     from rmdb_runtime.robot.collision import SelfCollisionChecker
 
     checker = SelfCollisionChecker(robot)
@@ -82,7 +82,7 @@ def test_captured_gestures_are_found_by_the_classifier_and_retargeted(robot, sha
 
 def test_a_bad_build_specification_names_its_file_and_key(tmp_path):
     from rmdb_runtime.errors import RmdbError
-    from rmdb_runtime.motion.build_spec import load_build_spec
+    from rmdb_runtime.motiondb.build_spec import load_build_spec
 
     bad = tmp_path / "build.yaml"
     bad.write_text("captures: [{source: 'bvh:x'}]\ncaptured:\n  BOW: {reference: 'wav:bow.wav'}\n")

@@ -9,11 +9,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from rmdb_runtime.gesture_library import GestureLibrary
-from rmdb_runtime.motion.database import load_entry, read_database, save_entry
-from rmdb_runtime.motion.db_build import checked_entries, stroke_start_frame
-from rmdb_runtime.motion.db_gesture import DatabaseGesture
-from rmdb_runtime.motion.entry_check import KEY_FRAME_MAX_SHARE, EntryError, check_entry
+from rmdb_runtime.motiondb.library import GestureLibrary
+from rmdb_runtime.motiondb.store import load_entry, read_database, save_entry
+from rmdb_runtime.motiondb.build import checked_entries, stroke_start_frame
+from rmdb_runtime.motiondb.gesture import DatabaseGesture
+from rmdb_runtime.motiondb.entry_check import KEY_FRAME_MAX_SHARE, EntryError, check_entry
 
 from conftest import REPO, rmdb, write_config
 from daemon_process import running_daemon

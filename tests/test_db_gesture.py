@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from rmdb_runtime.config import load_config
-from rmdb_runtime.gesture_library import GestureLibrary, library_from_config
-from rmdb_runtime.motion.db_gesture import DatabaseGesture, SynthesisOptions
+from rmdb_runtime.motiondb.library import GestureLibrary, library_from_config
+from rmdb_runtime.motiondb.gesture import DatabaseGesture, SynthesisOptions
 from rmdb_runtime.robot.kinematics import marker
 
 from conftest import REPO, write_config

@@ -4,9 +4,9 @@ import json
 
 import pytest
 
-from rmdb_runtime.demo import run_demo
-from rmdb_runtime.report import read_log, report
-from rmdb_runtime.scenario import ScenarioError, load_scenario
+from rmdb_runtime.experiments.demo import run_demo
+from rmdb_runtime.experiments.report import read_log, report
+from rmdb_runtime.experiments.scenario import ScenarioError, load_scenario
 
 from conftest import REPO, rmdb
 

@@ -11,12 +11,12 @@ import pytest
 
 from rmdb_runtime.clock import MonotonicClock
 from rmdb_runtime.config import load_config
-from rmdb_runtime.control import RequestError
-from rmdb_runtime.dialogue import (
+from rmdb_runtime.daemon.control import RequestError
+from rmdb_runtime.daemon.dialogue import (
     MAX_SENTENCE_CHARS, EspeakSpeech, SilentSpeech, bounded_sentence, face_trajectory,
     mouth_envelope, rate_limited)
-from rmdb_runtime.rules import Emotion, Interaction
-from rmdb_runtime.runtime import Runtime
+from rmdb_runtime.interaction.rules import Emotion, Interaction
+from rmdb_runtime.daemon.app import Runtime
 
 from conftest import rmdb, start_runtime, stop_runtime, write_config
 

@@ -5,10 +5,10 @@ import numpy as np
 from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
-from drivers import make_driver
+from rmdb_runtime.drivers import make_driver
 from rmdb_runtime.clock import VirtualClock
-from rmdb_runtime.executor import Executor, ExecutorConfig
-from rmdb_runtime.gesture_library import GestureLibrary
+from rmdb_runtime.daemon.executor import Executor, ExecutorConfig
+from rmdb_runtime.motiondb.library import GestureLibrary
 from rmdb_runtime.motion.trajectory import Trajectory
 
 from conftest import REPO

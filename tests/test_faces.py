@@ -106,7 +106,7 @@ def test_a_camera_that_cannot_open_is_reported_and_retried():
 
 @pytest.mark.data
 def test_the_daemon_sees_people_arrive_from_a_video_and_keeps_ticking(shared_data, tmp_path):
-    from rmdb_runtime.runtime import Runtime
+    from rmdb_runtime.daemon.app import Runtime
 
     video = tmp_path / "people.avi"
     writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 30.0, (640, 480))

@@ -12,9 +12,9 @@ import time
 import numpy as np
 import pytest
 
-from drivers import DEFAULT_CHANNEL_MAP
-from drivers.calibration import load_channel_map
-from drivers.serial_port import FrameParser
+from rmdb_runtime.drivers import DEFAULT_CHANNEL_MAP
+from rmdb_runtime.drivers.calibration import load_channel_map
+from rmdb_runtime.drivers.serial_port import FrameParser
 
 pytestmark = [pytest.mark.realclock, pytest.mark.services]
 

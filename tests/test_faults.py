@@ -10,7 +10,7 @@ import time
 import pytest
 
 from rmdb_runtime.config import load_config
-from rmdb_runtime.runtime import Runtime
+from rmdb_runtime.daemon.app import Runtime
 
 from conftest import write_config
 

@@ -11,8 +11,8 @@ from hypothesis import HealthCheck, given, settings, strategies as st
 from rmdb_runtime.config import load_config
 from rmdb_runtime.errors import ConfigError, MocapError
 from rmdb_runtime.motion.mocap import load_capture
-from rmdb_runtime.rules import RuleSet
-from rmdb_runtime.scenario import ScenarioError, load_scenario
+from rmdb_runtime.interaction.rules import RuleSet
+from rmdb_runtime.experiments.scenario import ScenarioError, load_scenario
 
 from conftest import REPO, start_runtime, stop_runtime, write_config
 

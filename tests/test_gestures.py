@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from rmdb_runtime.errors import GestureError
-from rmdb_runtime.gesture_library import GestureLibrary
+from rmdb_runtime.motiondb.library import GestureLibrary
 from rmdb_runtime.motion.keyframes import load_keyframe_gesture
 
 from conftest import REPO

@@ -15,8 +15,8 @@ import time
 import numpy as np
 import pytest
 
-from rmdb_runtime.control import request
-from rmdb_runtime.interaction_log import InteractionLog, json_line
+from rmdb_runtime.daemon.control import request
+from rmdb_runtime.daemon.interaction_log import InteractionLog, json_line
 
 from conftest import REPO, rmdb, write_config
 
@@ -121,7 +121,7 @@ def test_non_finite_numbers_and_numpy_values_are_written_as_strict_json(tmp_path
 
 
 def test_the_selector_still_exports_the_interaction_log():
-    from rmdb_runtime import selector
+    from rmdb_runtime.daemon import selector
 
     assert selector.InteractionLog is InteractionLog
 

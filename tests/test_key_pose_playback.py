@@ -9,11 +9,11 @@ import time
 import numpy as np
 import pytest
 
-from drivers import make_driver
+from rmdb_runtime.drivers import make_driver
 from rmdb_runtime.clock import VirtualClock
-from rmdb_runtime.executor import Executor, ExecutorConfig
-from rmdb_runtime.gesture_library import GestureLibrary
-from rmdb_runtime.motion.transition import TransitionPlanner
+from rmdb_runtime.daemon.executor import Executor, ExecutorConfig
+from rmdb_runtime.motiondb.library import GestureLibrary
+from rmdb_runtime.motion.planning.transition import TransitionPlanner
 from rmdb_runtime.robot.kinematics import marker
 
 from conftest import REPO, rmdb, write_config

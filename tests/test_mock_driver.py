@@ -1,6 +1,6 @@
 import numpy as np
 
-from drivers import make_driver
+from rmdb_runtime.drivers import make_driver
 from rmdb_runtime.clock import VirtualClock
 
 

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from rmdb_runtime.motion.rrt import RRTConfig, Space, multi_subtree_rrt
+from rmdb_runtime.motion.planning.rrt import RRTConfig, Space, multi_subtree_rrt
 
 
 def grid_world(walls):

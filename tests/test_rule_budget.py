@@ -6,8 +6,8 @@ import shutil
 import time
 
 from rmdb_runtime.clock import VirtualClock
-from rmdb_runtime.rule_budget import RuleGuard
-from rmdb_runtime.rules import Context, RuleSet, Snapshot
+from rmdb_runtime.interaction.budget import RuleGuard
+from rmdb_runtime.interaction.rules import Context, RuleSet, Snapshot
 
 from conftest import REPO, start_runtime as _start, stop_runtime as _stop, write_config
 
@@ -181,7 +181,7 @@ def test_a_runtime_with_a_sleeping_and_a_looping_rule_still_answers(tmp_path):
 
 
 def test_the_audit_names_powerful_modules_and_calls_by_line():
-    from rmdb_runtime.rule_audit import scan_source
+    from rmdb_runtime.interaction.audit import scan_source
 
     found = scan_source(
         "import os\n"

@@ -4,8 +4,8 @@ import textwrap
 
 import pytest
 
-from rmdb_runtime.keywords import extract_keywords
-from rmdb_runtime.rules import (FALLBACK_SENTENCE, Context, Person, Rule, RuleError, RuleSet, Snapshot,
+from rmdb_runtime.interaction.keywords import extract_keywords
+from rmdb_runtime.interaction.rules import (FALLBACK_SENTENCE, Context, Person, Rule, RuleError, RuleSet, Snapshot,
                                 contains_any, load_rule_file, location_to_angle, prime_keyword, select)
 
 from conftest import REPO
@@ -35,7 +35,7 @@ def choose(rules, sentence, kv=None, **kw):
 
 
 def test_the_receptionist_set_has_30_rules_using_every_gesture(shipped, robot):
-    from rmdb_runtime.gesture_library import GestureLibrary
+    from rmdb_runtime.motiondb.library import GestureLibrary
 
     assert len(shipped) >= 30
     lib = GestureLibrary(robot, REPO / "database" / "gestures", 30.0)
@@ -112,19 +112,19 @@ def test_ties_go_to_the_higher_priority_then_the_earlier_rule():
             return 50
 
         def interaction(self, ctx):
-            from rmdb_runtime.rules import Interaction
+            from rmdb_runtime.interaction.rules import Interaction
             return Interaction([], "A")
 
     class B(A):
         priority = 2
 
         def interaction(self, ctx):
-            from rmdb_runtime.rules import Interaction
+            from rmdb_runtime.interaction.rules import Interaction
             return Interaction([], "B")
 
     class C(A):
         def interaction(self, ctx):
-            from rmdb_runtime.rules import Interaction
+            from rmdb_runtime.interaction.rules import Interaction
             return Interaction([], "C")
 
     assert select([A(), B(), C()], ctx_for("x")).interaction.sentence == "B"
@@ -145,7 +145,7 @@ def _write(path, text):
 
 def test_a_syntax_error_is_reported_with_file_and_line(tmp_path):
     _write(tmp_path / "broken.py", """
-        from rmdb_runtime.rules import Rule
+        from rmdb_runtime.interaction.rules import Rule
 
         class Broken(Rule):
             def precondition(self, ctx)
@@ -157,7 +157,7 @@ def test_a_syntax_error_is_reported_with_file_and_line(tmp_path):
 
 def test_a_rule_raising_at_load_is_reported_with_its_line(tmp_path):
     _write(tmp_path / "bad_init.py", """
-        from rmdb_runtime.rules import Rule
+        from rmdb_runtime.interaction.rules import Rule
 
         class Bad(Rule):
             def __init__(self):
@@ -169,7 +169,7 @@ def test_a_rule_raising_at_load_is_reported_with_its_line(tmp_path):
 
 def test_a_rule_raising_at_selection_is_reported_and_skipped(tmp_path):
     _write(tmp_path / "r.py", """
-        from rmdb_runtime.rules import Interaction, Rule
+        from rmdb_runtime.interaction.rules import Interaction, Rule
 
         class Raises(Rule):
             def precondition(self, ctx):
@@ -184,7 +184,7 @@ def test_a_rule_raising_at_selection_is_reported_and_skipped(tmp_path):
     """)
     errors = []
     rules = load_rule_file(tmp_path / "r.py")
-    from rmdb_runtime.rules import rule_error
+    from rmdb_runtime.interaction.rules import rule_error
 
     choice = select(rules, ctx_for("hi"), on_error=lambda r, e: errors.append(rule_error(r, e)))
     assert choice.interaction.sentence == "still here"
@@ -195,7 +195,7 @@ def test_poll_reloads_edits_adds_and_deletes_and_keeps_the_last_good_version(tmp
     d = tmp_path / "rules"
     d.mkdir()
     body = """
-        from rmdb_runtime.rules import Interaction, Rule
+        from rmdb_runtime.interaction.rules import Interaction, Rule
 
         class Greet(Rule):
             def precondition(self, ctx):

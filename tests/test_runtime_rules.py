@@ -5,13 +5,14 @@ import json
 import shutil
 import signal
 import subprocess
+import sys
 import time
 
 import pytest
 
 from rmdb_runtime.config import load_config
-from rmdb_runtime.control import request
-from rmdb_runtime.runtime import Runtime
+from rmdb_runtime.daemon.control import request
+from rmdb_runtime.daemon.app import Runtime
 
 from conftest import REPO, rmdb, start_runtime as _start, stop_runtime as _stop, write_config
 
@@ -150,8 +151,7 @@ def test_rules_check_reports_broken_files_by_line(tmp_path):
 def test_daemon_on_redis_survives_redis_restarting(tmp_path, redis_server):
     cfg = write_config(tmp_path, **{"kv.backend": "redis", "kv.url": redis_server.url,
                                     "kv.namespace": "robotA"})
-    proc = subprocess.Popen([".venv/bin/python" if (REPO / ".venv/bin/python").exists() else "python",
-                             "-m", "rmdb_runtime.cli", "--config", str(cfg), "run"],
+    proc = subprocess.Popen([sys.executable, "-m", "rmdb_runtime.cli", "--config", str(cfg), "run"],
                             cwd=REPO, stderr=subprocess.PIPE, text=True)
     sock = tmp_path / "control.sock"
     try:

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 import serial
 
-from drivers import DEFAULT_CHANNEL_MAP, make_driver
-from drivers.calibration import load_channel_map
+from rmdb_runtime.drivers import DEFAULT_CHANNEL_MAP, make_driver
+from rmdb_runtime.drivers.calibration import load_channel_map
 
 from conftest import random_poses, reachable_poses
 
@@ -111,7 +111,7 @@ def test_port_vanishing_mid_stream_is_reported_and_recovered(robot, socat_pair):
 
 
 def test_feedback_frames_become_measured_state(robot):
-    from drivers.serial_port import encode_frame
+    from rmdb_runtime.drivers.serial_port import encode_frame
 
     cmap = load_channel_map(DEFAULT_CHANNEL_MAP, robot)
     d = make_driver("serial", robot, {"url": "loop://"})

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from rmdb_runtime.config import load_config
-from rmdb_runtime.keywords import extract_keywords
-from rmdb_runtime.runtime import Runtime
+from rmdb_runtime.interaction.keywords import extract_keywords
+from rmdb_runtime.daemon.app import Runtime
 from rmdb_runtime.sensors.speech import (
     SpeechError, VoskRecognizer, make_recognizer, read_pcm, recognize_pcm, word_error_rate)
 

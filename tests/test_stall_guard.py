@@ -7,9 +7,9 @@ import time
 import numpy as np
 import pytest
 
-from drivers import make_driver
+from rmdb_runtime.drivers import make_driver
 from rmdb_runtime.clock import MonotonicClock
-from rmdb_runtime.executor import Executor, ExecutorConfig
+from rmdb_runtime.daemon.executor import Executor, ExecutorConfig
 
 pytestmark = pytest.mark.realclock
 

@@ -6,11 +6,11 @@ import time
 import numpy as np
 import pytest
 
-from drivers import make_driver
+from rmdb_runtime.drivers import make_driver
 from rmdb_runtime.clock import MonotonicClock, VirtualClock
-from rmdb_runtime.executor import Executor, ExecutorConfig
-from rmdb_runtime.gesture_library import GestureLibrary
-from rmdb_runtime.motion.transition import TransitionPlanner
+from rmdb_runtime.daemon.executor import Executor, ExecutorConfig
+from rmdb_runtime.motiondb.library import GestureLibrary
+from rmdb_runtime.motion.planning.transition import TransitionPlanner
 
 from conftest import REPO, random_poses
 
@@ -171,7 +171,7 @@ def test_a_late_plan_eases_to_a_stop_and_replans(robot, checker, lib):
 
 
 def test_planning_in_a_worker_process_starts_within_the_lookahead(robot, planner, lib):
-    from rmdb_runtime.planner import ProcessPlanner
+    from rmdb_runtime.daemon.planners import ProcessPlanner
     from rmdb_runtime.robot import DEFAULT_DESCRIPTION
 
     remote = ProcessPlanner(DEFAULT_DESCRIPTION, 30.0, planner.config)
@@ -207,8 +207,8 @@ def test_the_planner_process_does_not_outlive_its_daemon(tmp_path):
     script = tmp_path / "owner.py"
     script.write_text(
         "import time\n"
-        "from rmdb_runtime.motion.transition import TransitionConfig\n"
-        "from rmdb_runtime.planner import ProcessPlanner\n"
+        "from rmdb_runtime.motion.planning.transition import TransitionConfig\n"
+        "from rmdb_runtime.daemon.planners import ProcessPlanner\n"
         "from rmdb_runtime.robot import DEFAULT_DESCRIPTION\n"
         "if __name__ == '__main__':\n"
         "    p = ProcessPlanner(DEFAULT_DESCRIPTION, 30.0, TransitionConfig())\n"

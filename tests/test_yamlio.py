@@ -7,7 +7,7 @@ import pytest
 
 from rmdb_runtime.config import MAX_CONFIG_BYTES, load_config
 from rmdb_runtime.errors import ConfigError
-from rmdb_runtime.scenario import ScenarioError, load_scenario
+from rmdb_runtime.experiments.scenario import ScenarioError, load_scenario
 from rmdb_runtime.yamlio import MAX_YAML_DEPTH, format_key_path, load_strict_yaml
 
 

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drivers import make_driver
+from ..drivers import make_driver
 
 from ..robot import DEFAULT_DESCRIPTION, load_description
 from ..robot.collision import SelfCollisionChecker

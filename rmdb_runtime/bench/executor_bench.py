@@ -21,12 +21,12 @@ from pathlib import Path
 
 import numpy as np
 
-from drivers import make_driver
+from ..drivers import make_driver
 
 from ..clock import MonotonicClock
 from ..config import DEFAULT_CONFIG, load_config
-from ..executor import Executor
-from ..gesture_library import library_from_config
+from ..daemon.executor import Executor
+from ..motiondb.library import library_from_config
 from ..robot import load_description
 
 SEGMENT_S = 0.5  # one interrupt per executor segment: every 0.5 s
@@ -82,9 +82,9 @@ def bench_executor(config_path):
     it (GIL switch interval, planner in its worker), warmed up: (cfg, clock, driver, ex, library)."""
     import sys
 
-    from ..motion.transition import TransitionPlanner
+    from ..motion.planning.transition import TransitionPlanner
     from ..robot.collision import SelfCollisionChecker
-    from ..runtime import GIL_SWITCH_INTERVAL_S
+    from ..daemon.app import GIL_SWITCH_INTERVAL_S
 
     cfg = load_config(config_path)
     sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)  # as the daemon does
@@ -97,7 +97,7 @@ def bench_executor(config_path):
     planner = TransitionPlanner(robot, checker, cfg.executor.rate_hz, cfg.transition)
     remote = None
     if cfg.executor.planner == "process":
-        from ..planner import ProcessPlanner
+        from ..daemon.planners import ProcessPlanner
 
         remote = ProcessPlanner(cfg.robot_description, cfg.executor.rate_hz, cfg.transition)
         remote.warm_up()
@@ -173,7 +173,7 @@ def _daemon_rss_mb(config_path) -> dict:
     proc = subprocess.Popen([sys.executable, "-m", "rmdb_runtime.cli", "--config", str(cfg_path), "run"],
                             stderr=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
     try:
-        from ..control import request
+        from ..daemon.control import request
 
         for _ in range(300):
             if sock.exists():

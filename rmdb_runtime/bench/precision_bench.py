@@ -16,7 +16,7 @@ import time
 import numpy as np
 
 from ..config import load_config
-from ..gesture_library import GestureLibrary
+from ..motiondb.library import GestureLibrary
 from ..motion.synthesis import ExampleSet
 from ..robot import load_description
 from ..robot.kinematics import frame_transforms
@@ -116,7 +116,7 @@ def reachable(robot, points: np.ndarray, margin_m: float = 0.02) -> np.ndarray:
 
 def _point_examples(robot, lib, n: int):
     """n database examples on the grid, built as `rmdb db build` builds POINT's."""
-    from ..motion.db_build import hand_examples
+    from ..motiondb.build import hand_examples
     from ..motion.key_pose import hand_positions
 
     grid = _grid_points(n)

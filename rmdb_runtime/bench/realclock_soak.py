@@ -58,8 +58,6 @@ def write_config_copy(dest_dir: Path, overrides: dict | None = None) -> Path:
     doc["robot"]["description"] = str(REPO / "database" / "robot.yaml")
     doc["gestures"]["directory"] = str(REPO / "database" / "gestures")
     doc["gestures"]["database"] = str(REPO / "database" / "motion")
-    for drv in ("can", "serial"):
-        doc["driver"][drv]["channel_map"] = str(REPO / "drivers" / "channel_map.yaml")
     doc["control"]["socket_path"] = str(dest_dir / "control.sock")
     doc["rules"]["directory"] = str(REPO / "rules")
     doc["logging"]["interactions_path"] = str(dest_dir / "interactions.jsonl")
@@ -124,7 +122,7 @@ class _FarEnd(threading.Thread):
 
     def __init__(self, path: Path, robot, cmap, rate_hz: float):
         super().__init__(daemon=True, name="soak-far-end")
-        from drivers.serial_port import FrameParser
+        from ..drivers.serial_port import FrameParser
 
         self._parser_cls = FrameParser
         self.path, self.cmap = path, cmap
@@ -241,8 +239,8 @@ class _Client:
 def run(minutes: float = 30.0, faults: bool = True, seed: int = 0, command_period_s: float = 0.1,
         garbage_period_s: float = 1.0, socat_period_s: float = 120.0, redis_period_s: float = 300.0,
         keep_dir: str | None = None) -> dict:
-    from drivers import DEFAULT_CHANNEL_MAP
-    from drivers.calibration import load_channel_map
+    from ..drivers import DEFAULT_CHANNEL_MAP
+    from ..drivers.calibration import load_channel_map
 
     from ..robot import DEFAULT_DESCRIPTION, load_description
 

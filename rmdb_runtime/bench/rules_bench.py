@@ -13,9 +13,9 @@ import time
 import numpy as np
 
 from ..clock import MonotonicClock
-from ..keywords import extract_keywords
-from ..rule_budget import RuleGuard
-from ..rules import Context, Interaction, Rule, Snapshot, gesture, select
+from ..interaction.keywords import extract_keywords
+from ..interaction.budget import RuleGuard
+from ..interaction.rules import Context, Interaction, Rule, Snapshot, gesture, select
 
 # 400 distinct letter-only words (the keyword extractor keeps letters only)
 VOCAB = ["w" + "".join(chr(97 + (i // 26 ** k) % 26) for k in range(3)) for i in range(400)]
@@ -74,7 +74,7 @@ async def _measure(rules, kv, sentences, budget_s: float) -> dict:
 def run(n_rules: int = 200, events: int = 2000, budget_s: float = 0.2) -> dict:
     import sys
 
-    from ..runtime import GIL_SWITCH_INTERVAL_S
+    from ..daemon.app import GIL_SWITCH_INTERVAL_S
 
     sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)  # as the daemon does
     rng = np.random.default_rng(0)

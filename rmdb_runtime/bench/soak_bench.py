@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..demo import _configure
-from ..runtime import _rss_mb
+from ..experiments.demo import _configure
+from ..daemon.app import _rss_mb
 
 SENTENCES = [
     "Hello", "What is your name?", "My name is Ken", "Where is the bathroom?", "Where is the exit?",
@@ -31,7 +31,7 @@ RSS_EVERY_S = 300.0
 
 
 async def _soak(hours: float, seed: int, config_path) -> dict:
-    from ..runtime import Runtime
+    from ..daemon.app import Runtime
 
     rng = np.random.default_rng(seed)
     with tempfile.TemporaryDirectory(prefix="rmdb-soak-") as tmp:

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..motion.database import load_database
+from ..motiondb.store import load_database
 from ..motion.synthesis import ExampleSet
 
 DEFAULT_DB = Path(__file__).resolve().parents[2] / "database" / "motion"
@@ -36,7 +36,7 @@ def _library_ms(directory, repeats: int, rng) -> tuple[dict[str, np.ndarray], di
     many of those calls fell back to the keyframes or were refused as self-colliding."""
     from ..config import load_config
     from ..errors import GestureError
-    from ..gesture_library import library_from_config
+    from ..motiondb.library import library_from_config
     from ..robot import load_description
 
     cfg = load_config(None)

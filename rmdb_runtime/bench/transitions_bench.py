@@ -16,14 +16,14 @@ import time
 
 import numpy as np
 
-from drivers import make_driver
+from ..drivers import make_driver
 
 from ..clock import VirtualClock
 from ..config import load_config
-from ..executor import Executor
-from ..gesture_library import library_from_config
+from ..daemon.executor import Executor
+from ..motiondb.library import library_from_config
 from ..motion.blend import motion_graph_blend
-from ..motion.transition import TransitionPlanner
+from ..motion.planning.transition import TransitionPlanner
 from ..robot import load_description
 from ..robot.collision import SelfCollisionChecker
 from ..robot.kinematics import marker_positions
@@ -81,7 +81,7 @@ class _Trial:
 
 
 def _cfg():
-    from ..executor import ExecutorConfig
+    from ..daemon.executor import ExecutorConfig
 
     return ExecutorConfig(planner="inline")
 
@@ -224,7 +224,7 @@ def _compare_ompl(robot, checker, planner, rng, n_problems: int = 20, timeout_s:
         ou.setLogLevel(ou.LogLevel.LOG_NONE)
     except Exception:  # noqa: BLE001 - older bindings name it differently
         pass
-    from ..motion.rrt_capsules import CapsuleRRT
+    from ..motion.planning.rrt_capsules import CapsuleRRT
 
     from dataclasses import replace
 

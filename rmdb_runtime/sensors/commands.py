@@ -8,7 +8,7 @@ import time
 from pathlib import Path
 
 from ..errors import RmdbError
-from ..keywords import extract_keywords
+from ..interaction.keywords import extract_keywords
 from .speech import SAMPLE_RATE_HZ, make_recognizer, read_pcm, recognize_pcm, word_error_rate
 
 

@@ -165,7 +165,7 @@ def cmd_codebook(data: str, out: str, method: str = "bomf") -> dict:
 def plot_scalogram(capture: str, out_png: str) -> dict:
     """Fig. 3.3: m_torso, m_left, m_right of a capture over time and frequency."""
     from ...atomic import atomic_open
-    from ...plots import _pyplot
+    from ...experiments.plots import _pyplot
 
     fmt, path, a_s, b_s = parse_query(capture)
     seq = load_capture(path, fmt, LoadOptions())
@@ -195,7 +195,7 @@ def plot_scalogram(capture: str, out_png: str) -> dict:
 def plot_histogram(capture: str, codebook: str | None, data: str | None, out_png: str) -> dict:
     """Fig. 4.3: the Bag-of-motion-features histogram (level 0) of a capture span, per factor."""
     from ...atomic import atomic_open
-    from ...plots import _pyplot
+    from ...experiments.plots import _pyplot
     from .bag_of_features import BagOfFeatures, cumulative_weights, pyramid_histograms
     from .features import motion_features
 

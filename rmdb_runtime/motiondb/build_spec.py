@@ -11,7 +11,7 @@ from pathlib import Path
 
 from ..errors import RmdbError
 from ..yamlio import read_yaml
-from .mocap.load import FORMATS
+from ..motion.mocap.load import FORMATS
 
 _CLIP = re.compile(r"^(?P<fmt>[a-z0-9]+):(?P<path>.+?)(?:@(?P<a>[0-9.]+)-(?P<b>[0-9.]+))?$")
 

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from rmdb_runtime.errors import DriverError
-from rmdb_runtime.yamlio import read_yaml
+from ..errors import DriverError
+from ..yamlio import read_yaml
 
 
 @dataclass

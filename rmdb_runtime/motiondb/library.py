@@ -14,11 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import GestureError, RmdbError
-from .motion.database import load_entry
-from .motion.db_gesture import DatabaseGesture, SynthesisOptions
-from .motion.keyframes import KeyframeGesture, load_keyframe_gesture
-from .motion.trajectory import Trajectory
+from ..errors import GestureError, RmdbError
+from .store import load_entry
+from .gesture import DatabaseGesture, SynthesisOptions
+from ..motion.keyframes import KeyframeGesture, load_keyframe_gesture
+from ..motion.trajectory import Trajectory
 
 log = logging.getLogger("rmdb.gestures")
 
@@ -123,7 +123,7 @@ class GestureLibrary:
 def library_from_config(cfg, robot, rate_hz: float | None = None, database: str | Path | None = None) -> GestureLibrary:
     """The library a configuration asks for: its gesture files, motion database (or
     `database` instead) and options, checking every database synthesis for self-collision."""
-    from .robot.collision import SelfCollisionChecker
+    from ..robot.collision import SelfCollisionChecker
 
     return GestureLibrary(robot, cfg.gestures_directory, cfg.executor.rate_hz if rate_hz is None else rate_hz,
                           database or cfg.gestures_database,

@@ -24,8 +24,8 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import RmdbError
-from .yamlio import load_strict_yaml
+from ..errors import RmdbError
+from ..yamlio import load_strict_yaml
 
 ACTIONS = ("arrive", "say", "move", "leave")
 

@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 
 from . import dialogue
 from .dialogue import FACE_INLINE_MAX_FRAMES, bounded_sentence, face_trajectory
-from .errors import GestureError
-from .rules import SPEAKER, SPEAKER_DIRECTION, Emotion, Gesture, Interaction, Person, location_to_angle
+from ..errors import GestureError
+from ..interaction.rules import SPEAKER, SPEAKER_DIRECTION, Emotion, Gesture, Interaction, Person, location_to_angle
 
 log = logging.getLogger("rmdb.performer")
 

@@ -27,12 +27,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..robot.kinematics import marker
-from .database import GestureEntry
-from .key_pose import correct_key_pose
-from .keyframes import KeyframeGesture
-from .mirror import mirror
-from .synthesis import ExampleSet
-from .trajectory import Trajectory
+from .store import GestureEntry
+from ..motion.key_pose import correct_key_pose
+from ..motion.keyframes import KeyframeGesture
+from ..motion.mirror import mirror
+from ..motion.synthesis import ExampleSet
+from ..motion.trajectory import Trajectory
 
 HAND_TARGET = ("x", "y", "z")
 VELOCITY_MARGIN = 0.95     # slow a resampled gesture until every channel is under this share

@@ -17,7 +17,7 @@ import math
 import time
 from dataclasses import dataclass
 
-from .bounded import BoundedWorker, BudgetExceeded
+from ..bounded import BoundedWorker, BudgetExceeded
 from .rules import FALLBACK_SENTENCE, Choice, Context, Rule, fallback_choice, rule_name
 
 log = logging.getLogger("rmdb.rules")

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from .blend import motion_graph_blend
+from ..blend import motion_graph_blend
 from .rrt import RRTConfig, Space, multi_subtree_rrt
 
 

@@ -26,9 +26,9 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from .wire import MAX_TEXT_CHARS
-from .motion.trajectory import Trajectory
-from .rules import Emotion
+from ..wire import MAX_TEXT_CHARS
+from ..motion.trajectory import Trajectory
+from ..interaction.rules import Emotion
 
 log = logging.getLogger("rmdb.dialogue")
 
@@ -100,7 +100,7 @@ def face_trajectory(robot, emotion: Emotion, rate_hz: float, approach_s: float =
     if mouth is None:
         return Trajectory(f"FACE_{emotion.value}", ch, target[None], rate_hz, hold_end=True,
                           approach_s=approach_s)
-    from .motion.blend import min_jerk
+    from ..motion.blend import min_jerk
 
     m = robot.index(MOUTH_CHANNEL)
     n = max(len(mouth) + 1, int(round(approach_s * rate_hz)) + 1)
@@ -224,7 +224,7 @@ class EspeakSpeech(SilentSpeech):
         super().__init__(clock, rate_hz=rate_hz)
         exe = shutil.which(executable)
         if exe is None:
-            from .errors import RmdbError
+            from ..errors import RmdbError
 
             raise RmdbError(f"tts.backend espeak: {executable} is not installed (apt-get install espeak-ng)")
         self.exe, self.voice, self.output = exe, voice, output
@@ -244,7 +244,7 @@ class EspeakSpeech(SilentSpeech):
             stdout=asyncio.subprocess.PIPE, stderr=asyncio.subprocess.PIPE)
         out, err = await proc.communicate()
         if proc.returncode != 0 or len(out) < 44:
-            from .errors import RmdbError
+            from ..errors import RmdbError
 
             raise RmdbError(f"espeak-ng failed ({proc.returncode}): {err.decode(errors='replace').strip()}")
         return _wav_samples(out)
@@ -270,7 +270,7 @@ class EspeakSpeech(SilentSpeech):
             self._sd.stop()
 
     def _write_wav(self, prepared: PreparedSpeech) -> None:
-        from .atomic import atomic_open
+        from ..atomic import atomic_open
 
         path = self.wav_dir / f"speech-{next(self._counter):05d}.wav"
         buf = io.BytesIO()

@@ -19,8 +19,8 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from rmdb_runtime.atomic import atomic_open
-from rmdb_runtime.clock import MonotonicClock
+from ..atomic import atomic_open
+from ..clock import MonotonicClock
 
 from .base import DEFAULT_RATE_HZ, Driver
 

@@ -23,8 +23,8 @@ import socket
 from pathlib import Path
 from typing import Awaitable, Callable
 
-from .errors import RmdbError
-from .wire import WireError, dumps_strict, parse_request_line
+from ..errors import RmdbError
+from ..wire import WireError, dumps_strict, parse_request_line
 
 log = logging.getLogger("rmdb.control")
 

@@ -15,7 +15,7 @@ import time
 import numba
 import numpy as np
 
-from ..robot.collision import first_collision, fk_segments_into
+from ...robot.collision import first_collision, fk_segments_into
 from .rrt import RRTConfig, RRTResult
 
 

@@ -14,9 +14,9 @@ import logging
 from dataclasses import dataclass, field
 
 from .interaction_log import InteractionLog  # re-exported too: it lived here before
-from .kv import ConflictError, KVError, KVStore
-from .rule_budget import RuleGuard
-from .rules import Context, Person, RuleSet, Snapshot, rule_error, rule_name
+from ..kv import ConflictError, KVError, KVStore
+from ..interaction.budget import RuleGuard
+from ..interaction.rules import Context, Person, RuleSet, Snapshot, rule_error, rule_name
 
 log = logging.getLogger("rmdb.selector")
 

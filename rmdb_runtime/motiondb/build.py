@@ -23,8 +23,8 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import RmdbError
-from .database import GestureEntry, save_entry, write_provenance
-from .dtw import warp_to
+from .store import GestureEntry, save_entry, write_provenance
+from ..motion.dtw import warp_to
 from .entry_check import KEY_FRAME_MAX_SHARE, EntryError, check_entry
 
 # POINT and PUNCH examples: the hand placed on a grid over thesis 4.2.1's target area (our axes:
@@ -87,11 +87,11 @@ def _slice(seq, clip):
 def build_captured(robot, spec, progress=print, checker=None) -> tuple[list[GestureEntry], dict, list, list]:
     """Examples of spec.captured from spec.captures: (entries, provenance, skipped captures,
     rejected spans: fitted too poorly, or self-colliding with a `checker`)."""
-    from .classify.retrieval import MotionIndex, RetrievalConfig
-    from .mocap.load import LoadOptions, load_capture, load_directory
-    from .mocap.skeleton_map import load_skeleton_map
-    from .clearance import lift_clear
-    from .retarget import CHAINS, VELOCITY_SHARE, limit_velocity, playable, retarget
+    from ..motion.classify.retrieval import MotionIndex, RetrievalConfig
+    from ..motion.mocap.load import LoadOptions, load_capture, load_directory
+    from ..motion.mocap.skeleton_map import load_skeleton_map
+    from ..motion.clearance import lift_clear
+    from ..motion.retarget import CHAINS, VELOCITY_SHARE, limit_velocity, playable, retarget
 
     seqs, skipped = [], []
     for fmt, directory, skeleton in spec.captures:
@@ -208,7 +208,7 @@ def hand_examples(robot, library, name: str, grid: np.ndarray):
     example's parameter, measured by FK, is where its hand is. Returns (rendered reference,
     frames (E, T, D), combos)."""
     from ..robot.kinematics import marker
-    from .key_pose import correct_key_pose
+    from ..motion.key_pose import correct_key_pose
 
     g = library.keyframes[name]
     shoulder = marker(robot, robot.neutral[None], "shoulder_l")[0]

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import RmdbError
+from ..errors import RmdbError
 
 SYSTEM_ORDER = ("UI+NP", "I+NP", "UI+P", "I+P")
 
@@ -117,7 +117,7 @@ def format_table(rep: dict) -> str:
 
 
 def _plots(rep: dict, out: Path) -> list[str]:
-    from .atomic import atomic_open
+    from ..atomic import atomic_open
     from .plots import _pyplot
 
     plt = _pyplot()

@@ -28,13 +28,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drivers.stall_guard import StallGuard
+from ..drivers.stall_guard import StallGuard
 
-from .clock import Clock
-from .errors import DriverFaultError, GestureError
-from .motion.blend import (decaying_extrapolation, min_jerk, min_jerk_duration,
+from ..clock import Clock
+from ..errors import DriverFaultError, GestureError
+from ..motion.blend import (decaying_extrapolation, min_jerk, min_jerk_duration,
                            min_jerk_path, motion_graph_alpha, motion_graph_blend)
-from .motion.trajectory import Trajectory
+from ..motion.trajectory import Trajectory
 
 log = logging.getLogger("rmdb.executor")
 

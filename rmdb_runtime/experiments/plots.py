@@ -18,13 +18,13 @@ def plot_transition(out_png, a: str = "FLEX_MUSCLE", b: str = "SPREAD_BOTH", at_
                     config_path=None) -> dict:
     """Fig. 4.19: right- and left-hand speed through an interruption of A by B, ours against
     the direct-connection, linear-interpolation and plain Motion Graph baselines (4.3.2)."""
-    from .atomic import atomic_open
-    from .bench.transitions_bench import RATE_HZ, _baselines, _full_traj, _hands, _Trial
-    from .config import load_config
-    from .gesture_library import library_from_config
-    from .motion.transition import TransitionPlanner
-    from .robot import load_description
-    from .robot.collision import SelfCollisionChecker
+    from ..atomic import atomic_open
+    from ..bench.transitions_bench import RATE_HZ, _baselines, _full_traj, _hands, _Trial
+    from ..config import load_config
+    from ..motiondb.library import library_from_config
+    from ..motion.planning.transition import TransitionPlanner
+    from ..robot import load_description
+    from ..robot.collision import SelfCollisionChecker
 
     cfg = load_config(config_path)
     robot = load_description(cfg.robot_description)
@@ -65,8 +65,8 @@ def demo_plots(out_dir, records: list[dict], recording: dict, robot, t0: float, 
     robot model. Returns the file names written."""
     from pathlib import Path
 
-    from .atomic import atomic_open
-    from .robot.kinematics import marker
+    from ..atomic import atomic_open
+    from ..robot.kinematics import marker
 
     out_dir = Path(out_dir)
     plt = _pyplot()
@@ -133,7 +133,7 @@ def robot_gif(path, robot, t_s: np.ndarray, q: np.ndarray, fps: float = 5.0, max
     """The robot model (capsule links) from the front and from the side, as an animated GIF."""
     from matplotlib.animation import FuncAnimation, PillowWriter
 
-    from .robot.kinematics import capsule_segments
+    from ..robot.kinematics import capsule_segments
 
     plt = _pyplot()
     times = np.arange(t_s[0], t_s[-1], 1.0 / fps)[:max_frames]
@@ -175,12 +175,12 @@ def plot_coverage(out_png, gesture: str = "POINT", n: int = 9, samples: int = 10
     """Fig. 4.13 / 4.15: where the synthesised gestures land (plus marks) for uniformly sampled
     targets, with the n database examples' own parameters (white circles). No key-pose
     correction: this is what the blend of eq. 3.10 alone reaches."""
-    from .atomic import atomic_open
-    from .bench import precision_bench as pb
-    from .config import load_config
-    from .gesture_library import GestureLibrary
-    from .motion.key_pose import hand_positions
-    from .robot import load_description
+    from ..atomic import atomic_open
+    from ..bench import precision_bench as pb
+    from ..config import load_config
+    from ..motiondb.library import GestureLibrary
+    from ..motion.key_pose import hand_positions
+    from ..robot import load_description
 
     cfg = load_config(config_path)
     robot = load_description(cfg.robot_description)

@@ -20,26 +20,26 @@ import time
 
 import numpy as np
 
-from drivers import make_driver
+from ..drivers import make_driver
 
-from .clock import VirtualClock, make_clock
-from .config import Config
-from . import wire
+from ..clock import VirtualClock, make_clock
+from ..config import Config
+from .. import wire
 from .control import ControlServer, RequestError
 from .dialogue import make_speech
-from .errors import DriverFaultError
+from ..errors import DriverFaultError
 from .executor import Executor
-from .gesture_library import library_from_config
+from ..motiondb.library import library_from_config
 from .interaction_log import InteractionLog
-from .keywords import extract_keywords
-from .kv import KVError, open_store
+from ..interaction.keywords import extract_keywords
+from ..kv import KVError, open_store
 from .performer import Performer
-from .motion.transition import TransitionPlanner
-from .robot import load_description
-from .robot.collision import SelfCollisionChecker
-from .bounded import BoundedWorker
-from .rule_budget import RuleGuard
-from .rules import Person, RuleSet
+from ..motion.planning.transition import TransitionPlanner
+from ..robot import load_description
+from ..robot.collision import SelfCollisionChecker
+from ..bounded import BoundedWorker
+from ..interaction.budget import RuleGuard
+from ..interaction.rules import Person, RuleSet
 from .sdnotify import SystemdNotifier
 from .selector import Event, Selector
 
@@ -83,7 +83,7 @@ class Runtime:
         planner = TransitionPlanner(self.robot, self.checker, config.executor.rate_hz, config.transition)
         remote = None
         if config.executor.planner == "process":
-            from .planner import ProcessPlanner
+            from .planners import ProcessPlanner
 
             remote = ProcessPlanner(config.robot_description, config.executor.rate_hz, config.transition)
             remote.warm_up()
@@ -242,8 +242,8 @@ class Runtime:
         the gaze playing and the speaker moved by more than min_change_rad. A rule's own GAZE
         (idle looks, greetings) is left alone until the speaker changes. Gestures that use
         the neck override it on the gesture layer and hand it back when they end."""
-        from .motion.gaze import eyes_of, gaze_angles, gaze_channel_values
-        from .motion.trajectory import Trajectory
+        from ..motion.gaze import eyes_of, gaze_angles, gaze_channel_values
+        from ..motion.trajectory import Trajectory
 
         gc = self.config.gaze
         eyes = eyes_of(self.robot)
@@ -273,8 +273,8 @@ class Runtime:
 
     async def _speech_loop(self) -> None:
         """Microphone -> recogniser thread -> utterance events (speech.backend != text)."""
-        from .sensors.listener import SpeechListener
-        from .sensors.speech import EndpointConfig, make_recognizer
+        from ..sensors.listener import SpeechListener
+        from ..sensors.speech import EndpointConfig, make_recognizer
 
         sc = self.config.speech
         recognizer = await self.clock.run_blocking(make_recognizer, sc.backend, sc.vosk_model,
@@ -286,7 +286,7 @@ class Runtime:
 
     async def _camera_loop(self) -> None:
         """Camera -> speaker detector thread -> people, speaker, arrivals (camera.backend opencv)."""
-        from .sensors.camera import CameraWatcher
+        from ..sensors.camera import CameraWatcher
 
         self.camera = CameraWatcher(self.config.camera, self._on_detection)
         log.info("camera: %s", self.config.camera.source)
@@ -484,7 +484,7 @@ class Runtime:
     async def _say(self, args: dict) -> dict:
         """{"sentence": str, "emotion": "NORMAL|SAD|ANGRY|JOYFUL|HAPPY"}: speak now, with the
         emotion's face; interrupts whatever is being said (barge-in)."""
-        from .rules import Emotion, Interaction
+        from ..interaction.rules import Emotion, Interaction
 
         sentence = wire.text_field(args, "sentence")
         name = wire.name_field(args, "emotion", default="NORMAL").upper()

@@ -16,9 +16,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .atomic import atomic_write_text
-from .config import load_config
-from .errors import RmdbError
+from ..atomic import atomic_write_text
+from ..config import load_config
+from ..errors import RmdbError
 from .report import response_s
 from .scenario import Scenario, load_scenario
 
@@ -28,7 +28,7 @@ SYSTEMS = {   # thesis chapter 6: (un)interruptible x (non-)parametric
     "UI+P": {"interruptible": False, "parametric": True},
     "I+P": {"interruptible": True, "parametric": True},
 }
-DEFAULT_SCENARIO = Path(__file__).resolve().parents[1] / "scenarios" / "reception.yaml"
+DEFAULT_SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "reception.yaml"
 
 
 def _configure(config_path, system: str | None, out_dir: Path, sock_dir: Path):
@@ -50,7 +50,7 @@ def _configure(config_path, system: str | None, out_dir: Path, sock_dir: Path):
 
 
 async def _run(scenario: Scenario, cfg, speed: float | None, echo, system: str) -> dict:
-    from .runtime import Runtime
+    from ..daemon.app import Runtime
 
     if cfg.interactions_path.exists():
         cfg.interactions_path.unlink()

@@ -27,7 +27,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from rmdb_runtime.errors import DriverError
+from ..errors import DriverError
 
 log = logging.getLogger("rmdb.driver")
 

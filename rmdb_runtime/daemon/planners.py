@@ -32,9 +32,9 @@ def _init(description_path: str, rate_hz: float, transition_config, parent_pid: 
 
     threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True,
                      name="rmdb-parent-watch").start()
-    from .motion.transition import TransitionPlanner
-    from .robot import load_description
-    from .robot.collision import SelfCollisionChecker
+    from ..motion.planning.transition import TransitionPlanner
+    from ..robot import load_description
+    from ..robot.collision import SelfCollisionChecker
 
     robot = load_description(description_path)
     checker = SelfCollisionChecker(robot)

@@ -18,9 +18,9 @@ from pathlib import Path
 from .base import DEFAULT_RATE_HZ, Driver, Health
 
 BACKENDS = {
-    "mock": ("drivers.mock", "MockDriver"),
-    "can": ("drivers.canbus", "CanDriver"),
-    "serial": ("drivers.serial_port", "SerialDriver"),
+    "mock": ("rmdb_runtime.drivers.mock", "MockDriver"),
+    "can": ("rmdb_runtime.drivers.canbus", "CanDriver"),
+    "serial": ("rmdb_runtime.drivers.serial_port", "SerialDriver"),
 }
 
 DEFAULT_CHANNEL_MAP = Path(__file__).resolve().parent / "channel_map.yaml"

@@ -10,7 +10,7 @@ import functools
 import re
 from pathlib import Path
 
-from .errors import ConfigError
+from ..errors import ConfigError
 
 STOP_WORD_DIR = Path(__file__).resolve().parent / "stopwords"
 

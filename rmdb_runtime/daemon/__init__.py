@@ -1,0 +1,1 @@
+"""The daemon: composition root, executor, planners, performer, dialogue, selector, control server."""

@@ -1,0 +1,1 @@
+"""Scenarios, the mock-hardware demo, chapter-6 reports and plots."""
