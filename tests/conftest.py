@@ -223,18 +223,25 @@ async def start_runtime(cfg_path):
     from rmdb_runtime.config import load_config
     from rmdb_runtime.daemon.app import Runtime
 
-    rt = Runtime(load_config(cfg_path))
-    rt.clock_speed = None  # virtual clock: as fast as the CPU allows
+    rt = Runtime(load_config(cfg_path), clock_speed=None)  # virtual clock: as fast as the CPU allows
     task = asyncio.create_task(rt.run())
-    for _ in range(500):
-        if rt.control.server is not None:
-            break
-        await asyncio.sleep(0.01)
+    await wait_ready(rt, task)
     return rt, task
 
 
+async def wait_ready(rt, task, timeout_s: float = 60.0):
+    """Until `rt` is ready (its control server up); raises what run() raised if it ended."""
+    ready = asyncio.create_task(rt.ready.wait())
+    await asyncio.wait({ready, task}, timeout=timeout_s, return_when=asyncio.FIRST_COMPLETED)
+    ready.cancel()
+    if task.done():
+        task.result()
+        raise AssertionError("the runtime ended before it was ready")
+    assert rt.ready.is_set(), f"the runtime was not ready within {timeout_s} s"
+
+
 async def stop_runtime(rt, task):
-    rt._shutdown.set()
+    rt.shutdown()
     assert await asyncio.wait_for(task, 60) == 0
 
 

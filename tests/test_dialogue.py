@@ -18,7 +18,7 @@ from rmdb_runtime.daemon.dialogue import (
 from rmdb_runtime.interaction.rules import Emotion, Interaction
 from rmdb_runtime.daemon.app import Runtime
 
-from conftest import rmdb, start_runtime, stop_runtime, write_config
+from conftest import rmdb, start_runtime, stop_runtime, wait_ready, write_config
 
 needs_espeak = pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng not installed (.ci/run installs it)")
 SENTENCE = "Hello, my name is Actroid. The bathroom is over there, on your left."
@@ -104,15 +104,14 @@ def test_the_daemon_speaks_with_espeak_and_moves_the_mouth(tmp_path):
     async def main():
         rt = Runtime(load_config(cfg))
         task = asyncio.create_task(rt.run())
-        while rt.control.server is None:
-            await asyncio.sleep(0.02)
-        reply = await rt._say({"sentence": SENTENCE, "emotion": "happy"})
+        await wait_ready(rt, task)
+        reply = await rt.say(SENTENCE, "happy")
         mouth = []
         for _ in range(30):
             await asyncio.sleep(1 / 30)
             mouth.append(rt.executor.position[rt.robot.index("mouth_open")])
         layer = rt.executor.current()["layers"]["face"]
-        rt._shutdown.set()
+        rt.shutdown()
         assert await asyncio.wait_for(task, 60) == 0
         return reply, mouth, layer
 
@@ -188,7 +187,7 @@ def test_say_of_64_kb_is_refused_clearly_and_the_executor_misses_no_tick(tmp_pat
         rt, task = await start_runtime(cfg)
         try:
             with pytest.raises(RequestError, match=f"over the {MAX_SENTENCE_CHARS}-character limit"):
-                await rt._say({"sentence": text})
+                await rt.say(text)
             perf = await rt.performer.perform(Interaction([], text, Emotion.NORMAL), None)
             spoken = rt.speech.spoken[-1][2]
             return perf, spoken, rt.executor.status()
@@ -211,17 +210,16 @@ def test_a_64_kb_sentence_on_the_real_clock_costs_no_missed_tick(tmp_path):
     async def main():
         rt = Runtime(load_config(cfg))
         task = asyncio.create_task(rt.run())
-        while rt.control.server is None:
-            await asyncio.sleep(0.02)
+        await wait_ready(rt, task)
         await asyncio.sleep(0.3)
         m0 = rt.executor.status()["missed"]
         with pytest.raises(RequestError):
-            await rt._say({"sentence": text})
+            await rt.say(text)
         await rt.performer.perform(Interaction([], text, Emotion.JOYFUL), None)
-        await rt._say({"sentence": text[:MAX_SENTENCE_CHARS]})
+        await rt.say(text[:MAX_SENTENCE_CHARS])
         await asyncio.sleep(0.3)
         missed = rt.executor.status()["missed"] - m0
-        rt._shutdown.set()
+        rt.shutdown()
         assert await asyncio.wait_for(task, 60) == 0
         return missed
 

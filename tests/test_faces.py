@@ -127,7 +127,7 @@ def test_the_daemon_sees_people_arrive_from_a_video_and_keeps_ticking(shared_dat
         people, speaker, ticks = dict(rt.people), rt.current_speaker, rt.executor.stats.n
         assert rt.last_event_s > 0
         stored = await rt.kv.get_json("people")
-        rt._shutdown.set()
+        rt.shutdown()
         assert await asyncio.wait_for(task, 60) == 0
         return people, speaker, ticks, stored
 

@@ -12,7 +12,7 @@ import pytest
 from rmdb_runtime.config import load_config
 from rmdb_runtime.daemon.app import Runtime
 
-from conftest import write_config
+from conftest import wait_ready, write_config
 
 
 def test_serial_port_vanishing_mid_gesture_holds_then_recovers(tmp_path, socat_pair, caplog):
@@ -25,8 +25,7 @@ def test_serial_port_vanishing_mid_gesture_holds_then_recovers(tmp_path, socat_p
     async def main():
         rt = Runtime(load_config(cfg))
         task = asyncio.create_task(rt.run())
-        while rt.control.server is None:
-            await asyncio.sleep(0.02)
+        await wait_ready(rt, task)
         far = serial.Serial(str(b), timeout=0.05)
         rt.executor.play(rt.library.synthesize("BYEBYE", {"repeats": 3}), "gesture")
         await asyncio.sleep(0.6)
@@ -41,11 +40,11 @@ def test_serial_port_vanishing_mid_gesture_holds_then_recovers(tmp_path, socat_p
         while rt.driver.state != "ok" and time.monotonic() - t0 < 5:
             await asyncio.sleep(0.05)
         recovered = rt.driver.state
-        await rt._gesture({"name": "YES"})                # the stop is lifted by a new gesture
+        await rt.gesture("YES")                # the stop is lifted by a new gesture
         await asyncio.sleep(0.5)
         got = far.read(4096)
         far.close()
-        rt._shutdown.set()
+        rt.shutdown()
         assert await asyncio.wait_for(task, 60) == 0
         return held, alive, recovered, got
 
@@ -85,7 +84,7 @@ def test_a_recogniser_that_raises_is_restarted_and_the_daemon_keeps_running(tmp_
             restarts = dict(rt.restarts)
             ticks = rt.executor.stats.n
             records = list(rt.interaction_log.records)
-            rt._shutdown.set()
+            rt.shutdown()
             assert await asyncio.wait_for(task, 60) == 0
             return restarts, ticks, records
         finally:
@@ -121,8 +120,7 @@ def test_can_bus_erroring_mid_gesture_holds_then_recovers(tmp_path, caplog):
         peer = can.Bus(interface="virtual", channel=channel)
         rt = Runtime(load_config(cfg))
         task = asyncio.create_task(rt.run())
-        while rt.control.server is None:
-            await asyncio.sleep(0.02)
+        await wait_ready(rt, task)
         rt.executor.play(rt.library.synthesize("SPREAD_BOTH", {}), "gesture")
         await asyncio.sleep(0.5)
         rt.driver.bus.shutdown()                          # the bus errors under the driver
@@ -136,12 +134,12 @@ def test_can_bus_erroring_mid_gesture_holds_then_recovers(tmp_path, caplog):
         recovered = rt.driver.health()
         while peer.recv(timeout=0) is not None:
             pass
-        await rt._gesture({"name": "YES"})
+        await rt.gesture("YES")
         await asyncio.sleep(0.3)
         got = 0
         while peer.recv(timeout=0.05) is not None:
             got += 1
-        rt._shutdown.set()
+        rt.shutdown()
         assert await asyncio.wait_for(task, 60) == 0
         peer.shutdown()
         return held, health_during, alive, recovered, got

@@ -14,9 +14,9 @@ def test_gaze_follows_the_speaker_yields_to_a_nod_and_turns_to_a_new_speaker(tmp
         rt, task = await start_runtime(cfg)
         yaw = rt.robot.index("neck_yaw")
         pitch = rt.robot.index("neck_pitch")
-        await rt._person({"id": "amy", "at": [0.9, 1.2, 1.2]})      # to the robot's left
-        await rt._person({"id": "bob", "at": [-0.9, 1.2, 1.2]})     # to its right
-        await rt._hear({"sentence": "hello there", "speaker": "amy"})
+        await rt.person_at("amy", [0.9, 1.2, 1.2])      # to the robot's left
+        await rt.person_at("bob", [-0.9, 1.2, 1.2])     # to its right
+        await rt.hear("hello there", speaker="amy")
         await rt.clock.sleep(2.0)
         left_yaw = rt.executor.position[yaw]
         layers = rt.executor.current()["layers"]
@@ -29,7 +29,7 @@ def test_gaze_follows_the_speaker_yields_to_a_nod_and_turns_to_a_new_speaker(tmp
         await rt.clock.sleep(3.0)
         back = rt.executor.current()["layers"]
         yaw_after_nod = rt.executor.position[yaw]
-        await rt._hear({"sentence": "and what about me", "speaker": "bob"})
+        await rt.hear("and what about me", speaker="bob")
         await rt.clock.sleep(2.0)
         right_yaw = rt.executor.position[yaw]
         await stop_runtime(rt, task)

@@ -12,6 +12,7 @@ import pytest
 from rmdb_runtime.drivers import make_driver
 from rmdb_runtime.clock import VirtualClock
 from rmdb_runtime.daemon.executor import Executor, ExecutorConfig
+from rmdb_runtime.daemon.planners import InlinePlanner
 from rmdb_runtime.motiondb.library import GestureLibrary
 from rmdb_runtime.motion.planning.transition import TransitionPlanner
 from rmdb_runtime.robot.kinematics import marker
@@ -31,7 +32,7 @@ def make(robot, checker):
     clock = VirtualClock()
     driver = make_driver("mock", robot, {}, clock=clock)
     driver.open()
-    ex = Executor(robot, driver, clock, ExecutorConfig(planner="inline"), TransitionPlanner(robot, checker, 30.0))
+    ex = Executor(robot, driver, clock, ExecutorConfig(), InlinePlanner(TransitionPlanner(robot, checker, 30.0)))
     return clock, ex
 
 

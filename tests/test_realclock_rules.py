@@ -87,7 +87,7 @@ def test_a_daemon_with_a_stalling_rule_keeps_answering_and_stops_on_sigterm(tmp_
         assert all(r["ok"] for r in records), records
         assert all(r["result"]["rule"] != "zz_bad.Bad" for r in records)
         after = request(sock, "status")["result"]
-        assert after["rules"]["interactions"] == 4
+        assert after["rules"]["interactions"] == 4 + 1   # the answers, and the speaker's greeting
         assert after["rules"]["overruns"] >= 1
         assert "zz_bad.Bad" in after["rules"]["disabled"]
         missed = after["executor"]["missed"] - before["executor"]["missed"]

@@ -166,10 +166,10 @@ def test_a_runtime_with_a_sleeping_and_a_looping_rule_still_answers(tmp_path):
         rt, task = await _start(cfg)
         names = []
         for _ in range(4):
-            rec = await rt._hear({"sentence": "what is your name", "speaker_at": [0.4, 1.2, 1.5]})
+            rec = await rt.hear("what is your name", at=[0.4, 1.2, 1.5])
             names.append(rec["rule"])
-        status = await rt._status({})
-        rules_status = await rt._rules_status({})
+        status = rt.status()
+        rules_status = rt.rules_status()
         await _stop(rt, task)
         return names, status, rules_status
 

@@ -24,13 +24,13 @@ def test_editing_a_rule_file_takes_effect_within_a_second_of_runtime(tmp_path):
 
     async def main():
         rt, task = await _start(cfg)
-        rec = await rt._hear({"sentence": "do you like sports", "speaker_at": [0.4, 1.2, 1.5]})
+        rec = await rt.hear("do you like sports", at=[0.4, 1.2, 1.5])
         assert rec["rule"] == "smalltalk.Sports" and "tennis" in rec["sentence"]
         src = (rules / "smalltalk.py").read_text()
         (rules / "smalltalk.py").write_text(src.replace("I love tennis.", "I love golf now."))
         t_edit = rt.clock.now()
         while True:
-            rec = await rt._hear({"sentence": "do you like sports"})
+            rec = await rt.hear("do you like sports")
             if "golf" in rec["sentence"]:
                 break
             assert rt.clock.now() - t_edit < 1.0, "edit not live after 1 s of runtime"
@@ -39,10 +39,10 @@ def test_editing_a_rule_file_takes_effect_within_a_second_of_runtime(tmp_path):
         # a broken edit: reported with file and line, the previous version keeps answering
         (rules / "smalltalk.py").write_text(src.replace("class Sports(Rule):", "class Sports(Rule)"))
         await rt.clock.sleep(0.6)
-        status = await rt._rules_status({})
+        status = rt.rules_status()
         err = status["errors"][str(rules / "smalltalk.py")]
         assert "smalltalk.py:" in err and "SyntaxError" in err
-        assert "golf" in (await rt._hear({"sentence": "do you like sports"}))["sentence"]
+        assert "golf" in (await rt.hear("do you like sports"))["sentence"]
         # a new file joins, a deleted one leaves
         (rules / "extra.py").write_text(
             "from rmdb_runtime.rules import Interaction, Rule, gesture\n"
@@ -52,10 +52,10 @@ def test_editing_a_rule_file_takes_effect_within_a_second_of_runtime(tmp_path):
             "    def interaction(self, ctx):\n"
             "        return Interaction([gesture('YES')], 'I like pineapple.')\n")
         await rt.clock.sleep(0.6)
-        assert (await rt._hear({"sentence": "pineapple"}))["rule"] == "extra.Pineapple"
+        assert (await rt.hear("pineapple"))["rule"] == "extra.Pineapple"
         (rules / "extra.py").unlink()
         await rt.clock.sleep(0.6)
-        assert (await rt._hear({"sentence": "pineapple"}))["rule"] == "fallback"
+        assert (await rt.hear("pineapple"))["rule"] == "fallback"
         await _stop(rt, task)
         return reload_s
 
@@ -69,15 +69,20 @@ def test_interactions_are_logged_with_their_timings_and_interruptions(tmp_path):
 
     async def main():
         rt, task = await _start(cfg)
-        first = await rt._hear({"sentence": "can we dance", "speaker_at": [0.5, 1.2, 1.5]})
+        await rt.person_at("speaker", [0.4, 1.2, 1.5])
+        await rt.clock.sleep(5.0)  # greeted; the greeting has ended
+        first = await rt.hear("can we dance", at=[0.5, 1.2, 1.5])   # she stepped closer
         await rt.clock.sleep(0.5)  # mid-gesture and mid-sentence
-        second = await rt._hear({"sentence": "where is the bathroom"})
+        second = await rt.hear("where is the bathroom")
         await rt.clock.sleep(0.2)
         await _stop(rt, task)
         return first, second
 
     first, second = asyncio.run(main())
-    lines = [json.loads(l) for l in (tmp_path / "interactions.jsonl").read_text().splitlines()]
+    logged = [json.loads(l) for l in (tmp_path / "interactions.jsonl").read_text().splitlines()]
+    assert [(l["event"], l.get("rule")) for l in logged[:2]] == [("presence", None),
+                                                                 ("arrival", "greetings.GreetNewcomer")]
+    lines = [l for l in logged if l["event"] == "utterance"]
     assert [l["rule"] for l in lines] == ["smalltalk.Dance", "directions.WhereBathroom"]
     assert lines[0]["interrupted"] is False and lines[1]["interrupted"] is True
     for rec in lines:
@@ -93,7 +98,7 @@ def test_parametric_off_plays_gestures_at_their_defaults(tmp_path):
 
     async def main():
         rt, task = await _start(cfg)
-        rec = await rt._hear({"sentence": "where is the bathroom", "speaker_at": [0.5, 1.2, 1.5]})
+        rec = await rt.hear("where is the bathroom", at=[0.5, 1.2, 1.5])
         await _stop(rt, task)
         return rec
 
@@ -107,7 +112,7 @@ def test_idle_and_arrival_events_drive_action_rules(tmp_path):
 
     async def main():
         rt, task = await _start(cfg)
-        await rt._person({"id": "amy", "at": [-0.6, 1.1, 1.4]})
+        await rt.person_at("amy", [-0.6, 1.1, 1.4])
         await rt.clock.sleep(0.5)
         await rt.clock.sleep(5.0)
         await _stop(rt, task)
@@ -134,9 +139,10 @@ def test_hear_through_the_cli_on_a_running_daemon(daemon):
     r = rmdb(*c, "hear", "--speaker-at", "1,2", "hello")
     assert r.returncode == 1 and "expected x,y,z" in r.stderr
     st = json.loads(rmdb(*c, "status", "--json").stdout)
-    assert st["rules"]["loaded"] >= 30 and st["rules"]["interactions"] == 2
-    log = (tmp / "interactions.jsonl").read_text().splitlines()
-    assert len(log) == 2
+    # the speaker at --speaker-at arrived: greeted (an interaction) before the two answers
+    assert st["rules"]["loaded"] >= 30 and st["rules"]["interactions"] == 3
+    log = [json.loads(line) for line in (tmp / "interactions.jsonl").read_text().splitlines()]
+    assert [r["event"] for r in log] == ["presence", "arrival", "utterance", "utterance"]
 
 
 def test_rules_check_reports_broken_files_by_line(tmp_path):
@@ -195,10 +201,10 @@ def test_uninterruptible_systems_wait_for_the_current_interaction(tmp_path):
 
     async def main():
         rt, task = await _start(cfg)
-        first = await rt._hear({"sentence": "can we dance", "speaker_at": [0.5, 1.2, 1.5]})
+        first = await rt.hear("can we dance", at=[0.5, 1.2, 1.5])
         await rt.clock.sleep(0.5)
         t_said = rt.clock.now()
-        second = await rt._hear({"sentence": "where is the bathroom"})
+        second = await rt.hear("where is the bathroom")
         await _stop(rt, task)
         return first, second, t_said
 
@@ -220,7 +226,7 @@ def test_a_crashing_component_is_restarted_with_backoff(tmp_path):
             if len(calls) < 3:
                 raise RuntimeError("sensor thread died")
 
-        await rt._supervise("flaky", flaky)
+        await rt.supervise("flaky", flaky)
         return calls, rt.restarts
 
     calls, restarts = asyncio.run(main())
@@ -233,7 +239,7 @@ def test_memory_kv_snapshot_survives_a_daemon_restart(tmp_path):
 
     async def session(sentence):
         rt, task = await _start(cfg)
-        rec = await rt._hear({"sentence": sentence})
+        rec = await rt.hear(sentence)
         await _stop(rt, task)
         return rec
 

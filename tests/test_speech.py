@@ -110,7 +110,7 @@ def test_daemon_hears_an_utterance_from_its_audio_source_and_answers(shared_data
             await asyncio.sleep(0.05)
             if log.exists() and log.read_text().strip():
                 break
-        rt._shutdown.set()
+        rt.shutdown()
         assert await asyncio.wait_for(task, 60) == 0
         return [json.loads(line) for line in log.read_text().splitlines()]
 

@@ -9,6 +9,7 @@ import pytest
 from rmdb_runtime.drivers import make_driver
 from rmdb_runtime.clock import MonotonicClock, VirtualClock
 from rmdb_runtime.daemon.executor import Executor, ExecutorConfig
+from rmdb_runtime.daemon.planners import InlinePlanner, ProcessPlanner, ThreadPlanner
 from rmdb_runtime.motiondb.library import GestureLibrary
 from rmdb_runtime.motion.planning.transition import TransitionPlanner
 
@@ -29,8 +30,9 @@ def make(robot, transition_planner, clock=None, mode="inline", **cfg):
     clock = clock or VirtualClock()
     driver = make_driver("mock", robot, {}, clock=clock)
     driver.open()
-    return clock, driver, Executor(robot, driver, clock, ExecutorConfig(planner=mode, **cfg),
-                                   transition_planner)
+    where = {"inline": InlinePlanner, "thread": ThreadPlanner}[mode]
+    return clock, driver, Executor(robot, driver, clock, ExecutorConfig(**cfg),
+                                   where(transition_planner))
 
 
 def run(coro):
@@ -171,7 +173,6 @@ def test_a_late_plan_eases_to_a_stop_and_replans(robot, checker, lib):
 
 
 def test_planning_in_a_worker_process_starts_within_the_lookahead(robot, planner, lib):
-    from rmdb_runtime.daemon.planners import ProcessPlanner
     from rmdb_runtime.robot import DEFAULT_DESCRIPTION
 
     remote = ProcessPlanner(DEFAULT_DESCRIPTION, 30.0, planner.config)
@@ -181,7 +182,7 @@ def test_planning_in_a_worker_process_starts_within_the_lookahead(robot, planner
         clock = MonotonicClock()
         driver = make_driver("mock", robot, {}, clock=clock)
         driver.open()
-        ex = Executor(robot, driver, clock, ExecutorConfig(planner="process"), planner, remote)
+        ex = Executor(robot, driver, clock, ExecutorConfig(), remote)
         task = asyncio.create_task(ex.run())
         handles = []
         for name in ("SHAKE_BOTH", "FLEX_MUSCLE", "SPREAD_BOTH"):
@@ -213,7 +214,7 @@ def test_the_planner_process_does_not_outlive_its_daemon(tmp_path):
         "if __name__ == '__main__':\n"
         "    p = ProcessPlanner(DEFAULT_DESCRIPTION, 30.0, TransitionConfig())\n"
         "    p.warm_up()\n"
-        "    print(list(p.pool._processes)[0], flush=True)\n"
+        "    print(p.worker_pids()[0], flush=True)\n"
         "    time.sleep(60)\n")
     owner = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True,
                              cwd=REPO)

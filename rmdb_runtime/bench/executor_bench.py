@@ -82,7 +82,7 @@ def bench_executor(config_path):
     it (GIL switch interval, planner in its worker), warmed up: (cfg, clock, driver, ex, library)."""
     import sys
 
-    from ..motion.planning.transition import TransitionPlanner
+    from ..daemon.planners import make_planner
     from ..robot.collision import SelfCollisionChecker
     from ..daemon.app import GIL_SWITCH_INTERVAL_S
 
@@ -94,14 +94,9 @@ def bench_executor(config_path):
     driver.open()
     checker = SelfCollisionChecker(robot)
     checker.warm_up()
-    planner = TransitionPlanner(robot, checker, cfg.executor.rate_hz, cfg.transition)
-    remote = None
-    if cfg.executor.planner == "process":
-        from ..daemon.planners import ProcessPlanner
-
-        remote = ProcessPlanner(cfg.robot_description, cfg.executor.rate_hz, cfg.transition)
-        remote.warm_up()
-    ex = Executor(robot, driver, clock, cfg.executor, planner, remote)
+    planner = make_planner(cfg.executor.planner, robot, checker, cfg.executor.rate_hz,
+                           cfg.transition, cfg.robot_description)
+    ex = Executor(robot, driver, clock, cfg.executor, planner)
     library = library_from_config(cfg, robot)
     ex.tick()  # warm up numba and numpy paths before timing
     return cfg, clock, driver, ex, library

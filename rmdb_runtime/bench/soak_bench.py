@@ -13,12 +13,13 @@ from __future__ import annotations
 import asyncio
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 
 from ..experiments.demo import _configure
-from ..daemon.app import _rss_mb
+from ..daemon.app import rss_mb
 
 SENTENCES = [
     "Hello", "What is your name?", "My name is Ken", "Where is the bathroom?", "Where is the exit?",
@@ -37,9 +38,8 @@ async def _soak(hours: float, seed: int, config_path) -> dict:
     with tempfile.TemporaryDirectory(prefix="rmdb-soak-") as tmp:
         tmp = Path(tmp)
         cfg = _configure(config_path, "I+P", tmp, tmp)
-        cfg.interactions_path = None            # a soak's log would only measure the disk
-        rt = Runtime(cfg)
-        rt.clock_speed = None
+        cfg = replace(cfg, interactions_path=None)   # a soak's log would only measure the disk
+        rt = Runtime(cfg, clock_speed=None)
         robot, checker = rt.robot, rt.checker
         buf: list[np.ndarray] = []
         counts = {"frames": 0, "out_of_limits": 0, "colliding": 0}
@@ -62,11 +62,12 @@ async def _soak(hours: float, seed: int, config_path) -> dict:
 
         rt.driver.write = checked_write
         task = asyncio.create_task(rt.run())
-        while rt.control.server is None and not task.done():
-            await asyncio.sleep(0.01)
+        ready = asyncio.create_task(rt.ready.wait())
+        await asyncio.wait({ready, task}, return_when=asyncio.FIRST_COMPLETED)
+        ready.cancel()
         t0 = rt.clock.now()
         end = t0 + hours * 3600.0
-        rss = [(0.0, _rss_mb())]
+        rss = [(0.0, rss_mb())]
         next_rss = t0 + RSS_EVERY_S
         present: dict[str, list[float]] = {}
         said = interrupts = 0
@@ -76,7 +77,7 @@ async def _soak(hours: float, seed: int, config_path) -> dict:
             await rt.clock.sleep(float(rng.exponential(2.5)))
             now = rt.clock.now()
             if now >= next_rss:
-                rss.append(((now - t0) / 3600.0, _rss_mb()))
+                rss.append(((now - t0) / 3600.0, rss_mb()))
                 next_rss += RSS_EVERY_S
             r = rng.random()
             if (r < 0.08 or not present) and len(present) < 4:
@@ -84,18 +85,18 @@ async def _soak(hours: float, seed: int, config_path) -> dict:
                 pos = [float(rng.uniform(-1.0, 1.0)), float(rng.uniform(1.0, 1.4)), float(rng.uniform(0.8, 2.2))]
                 if pid not in present:
                     present[pid] = pos
-                    await rt._person({"id": pid, "at": pos})
+                    await rt.person_at(pid, pos)
             elif r < 0.12 and len(present) > 1:
                 pid = list(present)[rng.integers(len(present))]
                 del present[pid]
-                await rt._person({"id": pid, "leave": True})
+                await rt.leave(pid)
             else:
                 pid = list(present)[rng.integers(len(present))]
                 text = GIBBERISH[rng.integers(len(GIBBERISH))] if rng.random() < 0.1 \
                     else SENTENCES[rng.integers(len(SENTENCES))]
                 if now - last_said < 1.5:
                     interrupts += 1
-                await rt._hear({"sentence": text, "speaker": pid, "wait": False})
+                await rt.hear(text, speaker=pid, wait=False)
                 said += 1
                 last_said = now
         crashed_early = task.done()
@@ -104,7 +105,7 @@ async def _soak(hours: float, seed: int, config_path) -> dict:
         restarts = dict(rt.restarts)
         interactions = rt.selector.count if rt.selector else 0
         rule_errors = rt.selector.rule_errors if rt.selector else 0
-        rt._shutdown.set()
+        rt.shutdown()
         try:
             await asyncio.wait_for(task, 120)
             exit_ok = True

@@ -21,6 +21,7 @@ from ..drivers import make_driver
 from ..clock import VirtualClock
 from ..config import load_config
 from ..daemon.executor import Executor
+from ..daemon.planners import InlinePlanner
 from ..motiondb.library import library_from_config
 from ..motion.blend import motion_graph_blend
 from ..motion.planning.transition import TransitionPlanner
@@ -68,7 +69,7 @@ class _Trial:
             clock = VirtualClock()
             driver = make_driver("mock", self.robot, {}, clock=clock)
             driver.open()
-            ex = Executor(self.robot, driver, clock, _cfg(), self.planner)
+            ex = Executor(self.robot, driver, clock, _cfg(), InlinePlanner(self.planner))
             frames, marks = [], []
             for name, params, at in steps:
                 h = ex.play(self.lib.synthesize(name, params))
@@ -83,7 +84,7 @@ class _Trial:
 def _cfg():
     from ..daemon.executor import ExecutorConfig
 
-    return ExecutorConfig(planner="inline")
+    return ExecutorConfig()
 
 
 def _baselines(robot, a_full, i, b_full, k1, n_trans, m=10):

@@ -1,1 +1,1 @@
-"""The daemon: composition root, executor, planners, performer, dialogue, selector, control server."""
+"""The daemon: composition root and public Runtime API, command handlers, presence, gaze tracker, executor, planners, performer, dialogue, selector, control server."""

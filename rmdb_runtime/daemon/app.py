@@ -1,8 +1,11 @@
 """The daemon: builds every component from config and runs them in one asyncio TaskGroup.
 
-Owned tasks: the executor's tick loop, the rule watcher (hot reload), the selector loop
-(events -> rules -> performer), the idle timer, and the virtual clock's pump when the clock
-is virtual; the control socket serves beside them. A component that crashes is logged and
+Owned tasks (named): the executor's tick loop, the watchdog, the rule watcher (hot reload),
+the selector loop (events -> rules -> performer), the idle timer, the KV snapshot, the people
+publisher, the gaze tracker and the sensors when configured, and the virtual clock's pump
+when the clock is virtual; the control socket serves beside them. `Runtime`'s public methods
+(hear, person_at, leave, gesture, say, stop, shutdown, subscribe, status, ready) are what the
+control handlers, the demo, the benches and the tests drive it through. A component that crashes is logged and
 restarted with backoff while the rest keep running. SIGTERM/SIGINT ease the robot to
 neutral, then everything shuts down in order (tasks, driver, KV, socket). A second signal
 during the ease holds at once.
@@ -17,6 +20,7 @@ import os
 import signal
 import sys
 import time
+from typing import Callable
 
 import numpy as np
 
@@ -29,25 +33,26 @@ from .control import ControlServer, RequestError
 from .dialogue import make_speech
 from ..errors import DriverFaultError
 from .executor import Executor
+from .gaze_tracker import GazeTracker
+from .handlers import make_handlers
 from ..motiondb.library import library_from_config
 from .interaction_log import InteractionLog
 from ..interaction.keywords import extract_keywords
 from ..kv import KVError, open_store
 from .performer import Performer
-from ..motion.planning.transition import TransitionPlanner
+from .planners import effective_planner, make_planner
+from .presence import PresenceTracker
 from ..robot import load_description
 from ..robot.collision import SelfCollisionChecker
 from ..bounded import BoundedWorker
 from ..interaction.budget import RuleGuard
-from ..interaction.rules import Person, RuleSet
+from ..interaction.rules import Emotion, Interaction, Person, RuleSet
 from .sdnotify import SystemdNotifier
 from .selector import Event, Selector
 
 log = logging.getLogger("rmdb.runtime")
 
 SNAPSHOT_INTERVAL_S = 5.0
-PEOPLE_MOVE_M = 0.1   # a tracked person moving further than this is republished
-GAZE_TRACK_NAME = "GAZE_TRACK"
 # events waiting for the selector beyond this many are refused: an utterance that would be
 # answered seconds late is stale, and an unbounded backlog grows without end under a flood
 EVENT_QUEUE_MAX = 64
@@ -57,7 +62,7 @@ WATCHDOG_CHECK_S = 1.0  # how often the watchdog looks at the tick count (at mos
 GIL_SWITCH_INTERVAL_S = 0.0002
 
 
-def _rss_mb() -> float:
+def rss_mb() -> float:
     """Resident set size of this process (Linux /proc), MB."""
     try:
         with open("/proc/self/status") as fh:
@@ -70,24 +75,22 @@ def _rss_mb() -> float:
 
 
 class Runtime:
-    def __init__(self, config: Config):
+    def __init__(self, config: Config, clock_speed: float | None = 1.0):
+        """clock_speed: on a virtual clock, how much faster than real time (None: as fast as
+        the CPU allows); ignored on the real clock."""
         self.config = config
         self.robot = load_description(config.robot_description)
         self.clock = make_clock(config.clock)
         self.driver = make_driver(config.driver_name, self.robot, config.driver, clock=self.clock,
                                   rate_hz=config.executor.rate_hz)
-        if isinstance(self.clock, VirtualClock) and config.executor.planner in ("thread", "process"):
-            config.executor.planner = "inline"  # simulated time: plans take zero time, deterministically
         self.checker = SelfCollisionChecker(self.robot)
         self.checker.warm_up()
-        planner = TransitionPlanner(self.robot, self.checker, config.executor.rate_hz, config.transition)
-        remote = None
-        if config.executor.planner == "process":
-            from .planners import ProcessPlanner
-
-            remote = ProcessPlanner(config.robot_description, config.executor.rate_hz, config.transition)
-            remote.warm_up()
-        self.executor = Executor(self.robot, self.driver, self.clock, config.executor, planner, remote)
+        # simulated time: plans take zero time, deterministically (config itself is left as is)
+        self.planner_choice = effective_planner(config.executor.planner,
+                                                isinstance(self.clock, VirtualClock))
+        planner = make_planner(self.planner_choice, self.robot, self.checker, config.executor.rate_hz,
+                               config.transition, config.robot_description)
+        self.executor = Executor(self.robot, self.driver, self.clock, config.executor, planner)
         self.library = library_from_config(config, self.robot)
         self.ruleset = RuleSet(config.rules.directory, config.rules.import_budget_s)
         self.rule_guard = RuleGuard.from_config(config.rules)
@@ -99,29 +102,21 @@ class Runtime:
         self.interaction_log = InteractionLog(config.interactions_path)
         self.kv = None  # opened in run(): it may need the network
         self.selector: Selector | None = None
-        self.people: dict[str, Person] = {}
-        self.current_speaker: str | None = None   # id of whoever the camera sees speaking
-        self.last_speaker: str | None = None      # id of whoever spoke last (utterance events)
+        self.presence = PresenceTracker(self.clock, self.interaction_log, self.submit)
+        self.gaze = GazeTracker(self.robot, self.executor, self.presence, self.clock, config.gaze,
+                                config.executor.rate_hz)
         self.listener = None
         self.camera = None
         self.events: asyncio.Queue = asyncio.Queue(maxsize=EVENT_QUEUE_MAX)
         self.events_refused = 0
         self.last_event_s = self.clock.now()
         self.restarts: dict[str, int] = {}
-        self.control = ControlServer(config.control.socket_path, {
-            "ping": self._ping,
-            "status": self._status,
-            "gesture": self._gesture,
-            "gestures": self._gestures,
-            "stop": self._stop,
-            "shutdown": self._shutdown_cmd,
-            "hear": self._hear,
-            "person": self._person,
-            "say": self._say,
-            "rules": self._rules_status,
-        }, config.control.max_line_bytes, idle_timeout_s=config.control.idle_timeout_s)
-        self.clock_speed = 1.0  # virtual clock only: how much faster than real time
+        self.control = ControlServer(config.control.socket_path, make_handlers(self),
+                                     config.control.max_line_bytes,
+                                     idle_timeout_s=config.control.idle_timeout_s)
+        self.clock_speed = clock_speed
         self.started_s = time.monotonic()
+        self.ready = asyncio.Event()   # set once the control server is up and every task started
         self._shutdown = asyncio.Event()
         self._signals = 0
         self.notifier = SystemdNotifier()
@@ -149,44 +144,32 @@ class Runtime:
         # full passes, which otherwise scan it all inside some unlucky tick
         gc.collect()
         gc.freeze()
+        self.presence.store = self.kv
         try:
             await self.control.start()
             async with asyncio.TaskGroup() as tg:
-                tasks = [tg.create_task(self._supervise("executor", self.executor.run), name="executor"),
-                         tg.create_task(self._supervise("watchdog", self._watchdog_loop), name="watchdog"),
-                         tg.create_task(self._supervise("rule-watcher", self._watch_rules), name="rules"),
-                         tg.create_task(self._supervise("selector", self._select_loop), name="selector"),
-                         tg.create_task(self._supervise("idle-timer", self._idle_loop), name="idle"),
-                         tg.create_task(self._supervise("kv-snapshot", self._snapshot_loop), name="kv")]
-                if isinstance(self.clock, VirtualClock):
-                    tasks.append(tg.create_task(self.clock.run(speed=self.clock_speed), name="virtual-clock"))
-                if self.config.gaze.track_speaker:
-                    tasks.append(tg.create_task(self._supervise("gaze", self._gaze_loop), name="gaze"))
-                if self.config.camera.backend == "opencv":
-                    tasks.append(tg.create_task(self._supervise("camera", self._camera_loop), name="camera"))
-                if self.config.speech.backend != "text":
-                    tasks.append(tg.create_task(self._supervise("speech", self._speech_loop), name="speech"))
+                tasks = self._start_tasks(tg)
                 log.info("ready: driver %s, %d gestures, control socket %s",
                          self.config.driver_name, len(self.library.names()), self.control.path)
                 self.notifier.notify("READY=1")
+                self.ready.set()
                 await self._shutdown.wait()
                 self.notifier.notify("STOPPING=1")
                 await self.control.close()  # no new commands while we ease out
-                for t in tasks:  # rules, selector, idle: nothing new starts from here
-                    if t.get_name() in ("rules", "selector", "idle"):
-                        t.cancel()
-                self.performer.interrupt()
+                for name in ("rules", "selector", "idle"):   # nothing new starts from here
+                    tasks[name].cancel()
+                await self.performer.close()
                 if self._signals < 2:
                     log.info("shutting down: easing to the neutral pose")
-                    ease = asyncio.ensure_future(self.executor.ease_to_neutral())
-                    stop = asyncio.ensure_future(self._second_signal())
-                    await asyncio.wait({ease, stop}, return_when=asyncio.FIRST_COMPLETED)
-                    stop.cancel()
+                    ease = tg.create_task(self.executor.ease_to_neutral(), name="ease-to-neutral")
+                    second = tg.create_task(self._second_signal(), name="second-signal")
+                    await asyncio.wait({ease, second}, return_when=asyncio.FIRST_COMPLETED)
+                    second.cancel()
                     if not ease.done():
                         ease.cancel()
                         self.executor.stop("second signal during shutdown")
-                for t in tasks:
-                    t.cancel()
+                for task in tasks.values():
+                    task.cancel()
         finally:
             await self.control.close()
             self.driver.close()
@@ -200,7 +183,27 @@ class Runtime:
                  s["clamped_ticks"])
         return 0
 
-    async def _supervise(self, name: str, factory) -> None:
+    def _start_tasks(self, tg: asyncio.TaskGroup) -> dict[str, asyncio.Task]:
+        """Every long-lived task of the daemon, by name, in the daemon's TaskGroup."""
+        loops = {"executor": self.executor.run, "watchdog": self._watchdog_loop,
+                 "rules": self._watch_rules, "selector": self._select_loop, "idle": self._idle_loop,
+                 "kv": self._snapshot_loop, "people": self.presence.run}
+        if self.config.gaze.track_speaker:
+            loops["gaze"] = self.gaze.run
+        if self.config.camera.backend == "opencv":
+            loops["camera"] = self._camera_loop
+        if self.config.speech.backend != "text":
+            loops["speech"] = self._speech_loop
+        supervised = {"rules": "rule-watcher", "idle": "idle-timer", "kv": "kv-snapshot",
+                      "people": "people-publisher"}
+        tasks = {name: tg.create_task(self.supervise(supervised.get(name, name), loop), name=name)
+                 for name, loop in loops.items()}
+        if isinstance(self.clock, VirtualClock):
+            tasks["virtual-clock"] = tg.create_task(self.clock.run(speed=self.clock_speed),
+                                                    name="virtual-clock")
+        return tasks
+
+    async def supervise(self, name: str, factory) -> None:
         """Run factory(); if it raises, log it and start it again with backoff (0.1 s .. 5 s)."""
         backoff = 0.1
         while True:
@@ -237,40 +240,6 @@ class Runtime:
                 log.error("executor has not ticked for %.1f s", period_s)
             last_ticks = ticks
 
-    async def _gaze_loop(self) -> None:
-        """The gaze layer follows the speaker (appendix B): on a new speaker, or when ours is
-        the gaze playing and the speaker moved by more than min_change_rad. A rule's own GAZE
-        (idle looks, greetings) is left alone until the speaker changes. Gestures that use
-        the neck override it on the gesture layer and hand it back when they end."""
-        from ..motion.gaze import eyes_of, gaze_angles, gaze_channel_values
-        from ..motion.trajectory import Trajectory
-
-        gc = self.config.gaze
-        eyes = eyes_of(self.robot)
-        names = ["neck_yaw", "neck_pitch", "eye_yaw_l", "eye_yaw_r", "eye_pitch"]
-        channels = self.robot.indices(names)
-        last_id, last_angles = None, None
-        while True:
-            await self.clock.sleep(gc.update_s)
-            sid = self.current_speaker or self.last_speaker
-            person = self.people.get(sid) if sid else None
-            if person is None:
-                continue
-            g = gaze_angles(np.asarray(person.position_m), eyes, gc.alpha)
-            angles = np.array([g.gaze_yaw, g.gaze_pitch])
-            ours = self.executor.current()["layers"].get("gaze") == GAZE_TRACK_NAME
-            if sid == last_id and (not ours or np.abs(angles - last_angles).max() < gc.min_change_rad):
-                continue
-            values = gaze_channel_values(self.robot, g)
-            traj = Trajectory(GAZE_TRACK_NAME, channels, np.array([[values[n] for n in names]]),
-                              self.config.executor.rate_hz, hold_end=True, approach_s=gc.approach_s,
-                              params={"speaker": sid, "phi": g.gaze_yaw, "theta": g.gaze_pitch})
-            try:
-                self.executor.play(traj, "gaze")
-            except DriverFaultError:
-                continue  # holding until the driver reconnects; follow the speaker after that
-            last_id, last_angles = sid, angles
-
     async def _speech_loop(self) -> None:
         """Microphone -> recogniser thread -> utterance events (speech.backend != text)."""
         from ..sensors.listener import SpeechListener
@@ -288,44 +257,19 @@ class Runtime:
         """Camera -> speaker detector thread -> people, speaker, arrivals (camera.backend opencv)."""
         from ..sensors.camera import CameraWatcher
 
-        self.camera = CameraWatcher(self.config.camera, self._on_detection)
+        self.camera = CameraWatcher(self.config.camera, self.presence.on_detection)
         log.info("camera: %s", self.config.camera.source)
         await self.camera.run()
-
-    def _on_detection(self, det) -> None:
-        """Tracked faces become people (stable ids); a new id is an arrival; the face at a
-        microphone is the speaker. The KV store hears of changes, not of every frame."""
-        seen = {t.id: Person(t.id, tuple(float(c) for c in t.position_m)) for t in det.people}
-        camera_ids = {pid for pid in self.people if pid.startswith("person")}
-        gone = camera_ids - set(seen)
-        new = [p for pid, p in seen.items() if pid not in self.people]
-        moved = any(np.linalg.norm(np.subtract(p.position_m, self.people[pid].position_m)) > PEOPLE_MOVE_M
-                    for pid, p in seen.items() if pid in self.people)
-        for pid in gone:
-            self.people.pop(pid, None)
-            self._log_presence(pid, "leave")
-        self.people.update(seen)
-        speaker_changed = det.speaker != self.current_speaker
-        self.current_speaker = det.speaker
-        for person in new:
-            self._log_presence(person.id, "arrive")
-            self.submit(Event("arrival", self.clock.now(), people=tuple(self.people.values()),
-                              newcomer=person, speaker=person))
-        if speaker_changed and det.speaker in self.people:   # rules may react: events = ("speaker",)
-            self.submit(Event("speaker", self.clock.now(), people=tuple(self.people.values()),
-                              speaker=self.people[det.speaker]))
-        if new or gone or moved or speaker_changed:
-            asyncio.ensure_future(self._publish_people())
 
     def _on_utterance(self, utt, stream_t0: float) -> None:
         """A recognised utterance becomes an event dated at its end-of-utterance mark."""
         latency_s = max(0.0, time.monotonic() - (stream_t0 + utt.end_s))
-        speaker = self.people.get(self.current_speaker) if self.current_speaker else None
+        speaker = self.presence.get(self.presence.current_speaker)
         log.info("heard %r (%.0f ms after its end)", utt.text, 1e3 * latency_s)
         event = Event("utterance", self.clock.now() - latency_s, sentence=utt.text,
                       keywords=extract_keywords(utt.text, self.config.rules.language, utt.confidences,
                                                 self.config.speech.names, self.config.rules.stopwords_file),
-                      speaker=speaker, people=tuple(self.people.values()))
+                      speaker=speaker, people=self.presence.snapshot())
         self.submit(event)
 
     async def _watch_rules(self) -> None:
@@ -359,7 +303,7 @@ class Runtime:
             if self.performer.busy():
                 await self.performer.wait_idle()
                 continue
-            self.submit(Event("idle", self.clock.now(), people=tuple(self.people.values())))
+            self.submit(Event("idle", self.clock.now(), people=self.presence.snapshot()))
 
     async def _snapshot_loop(self) -> None:
         """Memory backend with a snapshot file: flush changes every few seconds, atomically,
@@ -384,7 +328,7 @@ class Runtime:
             return False
         self.last_event_s = self.clock.now()
         if event.kind == "utterance" and event.speaker is not None:
-            self.last_speaker = event.speaker.id
+            self.presence.spoke(event.speaker.id)
         return True
 
     def _on_signal(self, sig) -> None:
@@ -396,11 +340,111 @@ class Runtime:
         while self._signals < 2:
             await asyncio.sleep(0.05)
 
-    # ---- control commands ------------------------------------------------------------------
-    async def _ping(self, args: dict) -> dict:
-        return {"pid": os.getpid()}
+    # ---- the public API (control handlers, demo, benches and tests) ------------------------------
+    @property
+    def people(self) -> dict[str, Person]:
+        """Everyone present, by id (a copy)."""
+        return dict(self.presence.people)
 
-    async def _status(self, args: dict) -> dict:
+    @property
+    def current_speaker(self) -> str | None:
+        """Whoever the camera sees speaking."""
+        return self.presence.current_speaker
+
+    def subscribe(self, callback) -> Callable[[], None]:
+        """callback(record) for every interaction record written from now on (presence,
+        utterances, arrivals, ...); returns the call that unsubscribes."""
+        return self.interaction_log.subscribe(callback)
+
+    def annotate(self, fields) -> None:
+        """fields(record) -> extra keys written into every record (an experiment's tags)."""
+        self.interaction_log.annotate(fields)
+
+    async def hear(self, sentence: str, speaker: str | None = None, at=None,
+                   wait: bool = True) -> dict:
+        """An utterance as if recognised, by `speaker` (an id; "speaker" when `at` is given
+        without one), who is at `at` ([x, y, z] m: arrives or moves there first). Returns the
+        interaction record, or {"queued": True} without waiting for it."""
+        sentence = wire.text_field({"sentence": sentence}, "sentence")
+        sid = speaker or "speaker"
+        if at is not None:
+            await self.presence.person_at(sid, wire.position_m(at, "speaker_at"))
+        person = self.presence.get(sid)
+        event = Event("utterance", self.clock.now(), sentence=sentence,
+                      keywords=extract_keywords(sentence, self.config.rules.language,
+                                                names=self.config.speech.names,
+                                                stopwords_file=self.config.rules.stopwords_file),
+                      speaker=person, people=self.presence.snapshot())
+        reply = asyncio.get_running_loop().create_future() if wait else None
+        if not self.submit(event, reply):
+            raise RequestError("busy", f"{self.events.qsize()} events are waiting for the "
+                                       "selector; utterance not queued, try again")
+        return {"queued": True} if reply is None else await reply
+
+    async def person_at(self, pid: str, position_m) -> bool:
+        """`pid` is at `position_m` ([x, y, z] m): arrives (logged, greeted) or moves. True
+        when it arrived."""
+        return await self.presence.person_at(pid, wire.position_m(position_m, "at"))
+
+    async def leave(self, pid: str) -> bool:
+        """`pid` left (logged); True if it was there."""
+        return await self.presence.leave(pid)
+
+    async def gesture(self, name: str, params: dict | None = None, layer: str | None = None,
+                      wait: bool = False) -> dict:
+        """Synthesise `name` (off the loop) and play it on `layer` (its own by default); with
+        `wait`, return once it ended, with its outcome."""
+        layer = layer or self.library.layer_of(name)
+        try:
+            if self.driver.state == "fault":  # refuse before synthesising: play() would too
+                raise DriverFaultError(f"driver fault ({self.driver.health().last_error}): "
+                                       f"holding; {name} refused until the driver reconnects")
+            traj = await self.clock.run_blocking(self.library.synthesize, name, params or {})
+            previous = self.executor.current()["layers"].get(layer)
+            handle = self.executor.play(traj, layer)
+        except DriverFaultError as exc:
+            raise RequestError("driver_fault", str(exc)) from None
+        result = {"gesture": traj.name, "layer": layer, "params": traj.params,
+                  "duration_s": traj.duration_s + traj.approach_s, "replaces": previous,
+                  "queued": handle.started_tick is None}
+        if wait:
+            result["outcome"] = await handle.wait()
+        return result
+
+    def gestures(self) -> dict:
+        return {"gestures": [self.library.info(n) for n in self.library.names()],
+                "rejected": self.library.rejected}
+
+    async def say(self, sentence: str, emotion: str = "NORMAL") -> dict:
+        """Speak now with the emotion's face (NORMAL|SAD|ANGRY|JOYFUL|HAPPY); interrupts
+        whatever is being said (barge-in)."""
+        sentence = wire.text_field({"sentence": sentence}, "sentence")
+        name = emotion.upper()
+        if name not in Emotion.__members__:
+            raise RequestError("bad_params", f"'emotion' must be one of {', '.join(Emotion.__members__)}")
+        perf = await self.performer.perform(Interaction([], sentence, Emotion[name]), None)
+        return {"speech_start_s": perf.speech_start_s, "errors": perf.errors}
+
+    def stop(self, reason: str = "stop command") -> None:
+        """Immediate safe hold at the commanded pose; the next gesture lifts it."""
+        self.executor.stop(reason)
+
+    def shutdown(self) -> None:
+        """Ease to neutral and end run() (as one SIGTERM does)."""
+        self._signals = max(self._signals, 1)
+        self._shutdown.set()
+
+    def rules_status(self) -> dict:
+        return {"rules": [n for n in (r.__class__.__name__ for r in self.ruleset.rules())],
+                "errors": {str(k): v for k, v in self.ruleset.errors.items()},
+                "generation": self.ruleset.generation,
+                "budget": self.rule_guard.status()}
+
+    def status(self) -> dict:
+        driver = self.driver.health().as_dict()
+        driver["measured"] = self._measured()
+        executor = self.executor.status()
+        executor["commanded"] = pose_summary(self.robot, self.executor.position)
         return {
             "rules": {"loaded": len(self.ruleset.rules()), "errors": len(self.ruleset.errors),
                       "interactions": self.selector.count if self.selector else 0,
@@ -413,11 +457,12 @@ class Runtime:
             "pid": os.getpid(),
             "uptime_s": time.monotonic() - self.started_s,
             "config": str(self.config.path),
-            "driver": self.driver.health().as_dict(),
-            "executor": self.executor.status(),
+            "driver": driver,
+            "executor": executor,
+            "planner": self.planner_choice,
             "gestures": len(self.library.names()),
             "control": {"requests": self.control.requests, "errors": self.control.errors},
-            "rss_mb": _rss_mb(),
+            "rss_mb": rss_mb(),
             "interaction_log": self.interaction_log.status(),
             "clock": "virtual" if isinstance(self.clock, VirtualClock) else "real",
             "sensors": {
@@ -425,121 +470,28 @@ class Runtime:
                 "speech": ({"backend": self.config.speech.backend, "utterances": self.listener.utterances,
                             "dropped_blocks": self.listener.dropped_blocks} if self.listener
                            else {"backend": self.config.speech.backend}),
-                "people": len(self.people), "speaker": self.current_speaker,
+                "people": len(self.presence.people), "speaker": self.presence.current_speaker,
             },
         }
 
-    async def _gestures(self, args: dict) -> dict:
-        return {"gestures": [self.library.info(n) for n in self.library.names()],
-                "rejected": self.library.rejected}
-
-    async def _gesture(self, args: dict) -> dict:
-        name = wire.name_field(args, "name")
-        params = wire.gesture_params(args.get("params"))
-        layer = wire.name_field(args, "layer", required=False) or self.library.layer_of(name)
-        wait = wire.flag_field(args, "wait", False)
+    def _measured(self) -> dict | None:
+        """The driver's measured frame by part, where it reports one (None otherwise)."""
         try:
-            if self.driver.state == "fault":  # refuse before synthesising: play() would too
-                raise DriverFaultError(f"driver fault ({self.driver.health().last_error}): "
-                                       f"holding; {name} refused until the driver reconnects")
-            # synthesis off the loop: the executor keeps ticking meanwhile
-            traj = await self.clock.run_blocking(self.library.synthesize, name, params)
-            previous = self.executor.current()["layers"].get(layer)
-            handle = self.executor.play(traj, layer)
-        except DriverFaultError as exc:
-            raise RequestError("driver_fault", str(exc)) from None
-        result = {"gesture": traj.name, "layer": layer, "params": traj.params,
-                  "duration_s": traj.duration_s + traj.approach_s, "replaces": previous,
-                  "queued": handle.started_tick is None}
-        if wait:
-            result["outcome"] = await handle.wait()
-        return result
+            frame = self.driver.read()
+        except Exception as exc:  # noqa: BLE001 - status must answer whatever the driver does
+            log.debug("driver read for status failed: %s", exc)
+            return None
+        if frame is None or np.shape(frame) != self.executor.position.shape:
+            return None
+        return pose_summary(self.robot, frame)
 
-    async def _hear(self, args: dict) -> dict:
-        """An utterance as if recognised: {"sentence": str, "speaker_at": [x, y, z], "speaker": id}."""
-        sentence = wire.text_field(args, "sentence")
-        speaker = None
-        at = args.get("speaker_at")
-        sid = wire.name_field(args, "speaker", default="speaker")
-        wait = wire.flag_field(args, "wait", True)
-        if at is not None:
-            speaker = Person(sid, wire.position_m(at, "speaker_at"))
-            new = sid not in self.people
-            self.people[sid] = speaker
-            if new:
-                await self._publish_people()
-        elif sid in self.people:
-            speaker = self.people[sid]
-        event = Event("utterance", self.clock.now(), sentence=sentence,
-                      keywords=extract_keywords(sentence, self.config.rules.language,
-                                                names=self.config.speech.names,
-                                                stopwords_file=self.config.rules.stopwords_file),
-                      speaker=speaker, people=tuple(self.people.values()))
-        reply = asyncio.get_running_loop().create_future() if wait else None
-        if not self.submit(event, reply):
-            raise RequestError("busy", f"{self.events.qsize()} events are waiting for the "
-                                       "selector; utterance not queued, try again")
-        return {"queued": True} if reply is None else await reply
 
-    async def _say(self, args: dict) -> dict:
-        """{"sentence": str, "emotion": "NORMAL|SAD|ANGRY|JOYFUL|HAPPY"}: speak now, with the
-        emotion's face; interrupts whatever is being said (barge-in)."""
-        from ..interaction.rules import Emotion, Interaction
-
-        sentence = wire.text_field(args, "sentence")
-        name = wire.name_field(args, "emotion", default="NORMAL").upper()
-        if name not in Emotion.__members__:
-            raise RequestError("bad_params", f"'emotion' must be one of {', '.join(Emotion.__members__)}")
-        perf = await self.performer.perform(Interaction([], sentence, Emotion[name]), None)
-        return {"speech_start_s": perf.speech_start_s, "errors": perf.errors}
-
-    async def _person(self, args: dict) -> dict:
-        """{"id": str, "at": [x, y, z]} arrives or moves; {"id": str, "leave": true} leaves."""
-        pid = wire.name_field(args, "id")
-        if wire.flag_field(args, "leave", False):
-            if self.people.pop(pid, None) is not None:
-                self._log_presence(pid, "leave")
-            await self._publish_people()
-            return {"people": len(self.people)}
-        person = Person(pid, wire.position_m(args.get("at"), "at"))
-        arrived = pid not in self.people
-        self.people[pid] = person
-        await self._publish_people()
-        if arrived:
-            self._log_presence(pid, "arrive")
-            self.submit(Event("arrival", self.clock.now(), people=tuple(self.people.values()),
-                              newcomer=person, speaker=person))
-        return {"people": len(self.people), "arrived": arrived}
-
-    def _log_presence(self, pid: str, action: str) -> None:
-        """Arrivals and departures go to the interaction log too: `rmdb report` computes
-        subjects, speaker ratio and residence time from them (thesis 6.2)."""
-        self.interaction_log.write({"event": "presence", "person": pid, "action": action,
-                                    "t_s": self.clock.now()})
-
-    async def _publish_people(self) -> None:
-        try:
-            await self.kv.set_json("people", [{"id": p.id, "position_m": list(p.position_m)}
-                                             for p in self.people.values()])
-            await self.kv.set("speaker", self.current_speaker or "")
-        except KVError as exc:
-            log.error("people not published: %s", exc)
-
-    async def _rules_status(self, args: dict) -> dict:
-        return {"rules": [n for n in (r.__class__.__name__ for r in self.ruleset.rules())],
-                "errors": {str(k): v for k, v in self.ruleset.errors.items()},
-                "generation": self.ruleset.generation,
-                "budget": self.rule_guard.status()}
-
-    async def _stop(self, args: dict) -> dict:
-        self.executor.stop("stop command")
-        return {"holding": True}
-
-    async def _shutdown_cmd(self, args: dict) -> dict:
-        self._signals = max(self._signals, 1)
-        self._shutdown.set()
-        return {"shutting_down": True}
-
+def pose_summary(robot, frame) -> dict[str, list[float]]:
+    """A 42-vector as {part: [values rounded to 1e-3]} (small enough for `rmdb status`)."""
+    out: dict[str, list[float]] = {}
+    for channel, value in zip(robot.channels, np.asarray(frame, dtype=float)):
+        out.setdefault(channel.part, []).append(round(float(value), 3) if np.isfinite(value) else None)
+    return out
 
 def run_daemon(config: Config) -> int:
     return asyncio.run(Runtime(config).run())

@@ -181,7 +181,7 @@ class SilentSpeech:
         self.clock = clock
         self.words_per_s = words_per_s
         self.rate_hz = rate_hz
-        self._task: asyncio.Task | None = None
+        self._ends_s = -float("inf")   # clock time the current sentence ends
         self.spoken: list[tuple[float, str, str]] = []  # (start_s, emotion, sentence)
 
     def duration_s(self, sentence: str) -> float:
@@ -199,17 +199,15 @@ class SilentSpeech:
         start = self.clock.now()
         self.spoken.append((start, prepared.emotion.value, prepared.sentence))
         log.info("says (%s): %r", prepared.emotion.value, prepared.sentence)  # repr: no forged lines
-        self._task = asyncio.ensure_future(self.clock.sleep(prepared.duration_s))
+        self._ends_s = start + prepared.duration_s
         return start
 
     def speaking(self) -> bool:
-        return self._task is not None and not self._task.done()
+        return self.clock.now() < self._ends_s
 
     def cancel(self) -> None:
         """Cut the current sentence (an interruption); the next one starts at once."""
-        if self._task is not None and not self._task.done():
-            self._task.cancel()
-        self._task = None
+        self._ends_s = -float("inf")
 
 
 class EspeakSpeech(SilentSpeech):

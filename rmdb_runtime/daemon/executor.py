@@ -35,6 +35,7 @@ from ..errors import DriverFaultError, GestureError
 from ..motion.blend import (decaying_extrapolation, min_jerk, min_jerk_duration,
                            min_jerk_path, motion_graph_alpha, motion_graph_blend)
 from ..motion.trajectory import Trajectory
+from .planners import Planner, TransitionRequest
 
 log = logging.getLogger("rmdb.executor")
 
@@ -226,15 +227,11 @@ def _pct(values, q) -> float:
 
 class Executor:
     def __init__(self, robot, driver, clock: Clock, config: ExecutorConfig | None = None,
-                 planner=None, remote=None):
-        """planner: a motion.transition.TransitionPlanner for the gesture layer (thesis 3.5.4);
-        without one, interrupts hand over with the eq. 3.11 blend only. remote: a
-        planner.ProcessPlanner used instead of a worker thread when config.planner is
-        "process" (the local planner still serves inline re-plans and the fallback)."""
+                 planner: Planner | None = None):
+        """planner: where the gesture layer's transitions are planned (thesis 3.5.4; see
+        planners.py); without one, interrupts hand over with the eq. 3.11 blend only."""
         self.robot = robot
-        self.planner = planner if self.__class__._planner_enabled(config) else None
-        self.remote = remote
-        self._pool = None
+        self.planner = planner
         self.driver = driver
         self.clock = clock
         self.config = config or ExecutorConfig()
@@ -261,18 +258,10 @@ class Executor:
         self._running = asyncio.Event()
         self.layers = self._make_layers()
 
-    @staticmethod
-    def _planner_enabled(config) -> bool:
-        return (config or ExecutorConfig()).planner != "blend"
-
     def close(self) -> None:
         """Stop the planning worker (the daemon calls this at shutdown)."""
-        if self._pool is not None:
-            self._pool.shutdown(wait=False, cancel_futures=True)
-            self._pool = None
-        if self.remote is not None:
-            self.remote.close()
-            self.remote = None
+        if self.planner is not None:
+            self.planner.close()
 
     def _make_layers(self) -> dict[str, _Layer]:
         layers = {}
@@ -475,8 +464,8 @@ class Executor:
     def _request_transition(self, lay: _Layer, handle: PlayHandle, traj: Trajectory) -> None:
         """Plan from the commanded state to B's first key pose, over B's channels plus the
         ones this layer still moves (they go to the rest pose), so the planner sees every arm
-        that moves. Inline: now. Thread: for the state `plan_lookahead_ticks` ahead, while the
-        current motion keeps playing; applied at that tick."""
+        that moves. A planner on the loop: now. One off it: for the state
+        `plan_lookahead_ticks` ahead, while the current motion keeps playing; applied then."""
         if lay.pending is not None:
             lay.pending.handle._finish("interrupted")
             lay.pending = None
@@ -488,25 +477,16 @@ class Executor:
         b = np.tile(self._base_from[ch], (traj.n_frames, 1))
         b[:, np.searchsorted(ch, traj.channels)] = traj.positions
         key = traj.key_frames[0] if traj.key_frames else 0
-        inline = self.config.planner == "inline"
-        ahead = 0 if inline else max(1, self.config.plan_lookahead_ticks)
+        ahead = max(1, self.config.plan_lookahead_ticks) if self.planner.off_loop else 0
         p0, v0, a_next = self._predict(lay, ch, ahead)
-        base = self.position.copy()
-        seed = self.tick_index
-        job = (p0, v0, b, key, base, a_next, self.config.blend_frames, seed, ch)
-        if inline:
-            plan = self.planner.plan(*job[:-1], channels=ch)
+        request = TransitionRequest(p0, v0, b, key, self.position.copy(), a_next,
+                                    self.config.blend_frames, self.tick_index, ch)
+        if not self.planner.off_loop:
+            plan = self.planner.plan(request)
             self.stats.request_to_start_ticks.append(0)
             self._install(lay, handle, traj, ch, b, plan)
             return
-        if self.config.planner == "process" and self.remote is not None:
-            future = self.remote.submit(*job[:-1], channels=ch)
-        else:
-            if self._pool is None:
-                from concurrent.futures import ThreadPoolExecutor
-
-                self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="rmdb-planner")
-            future = self._pool.submit(self.planner.plan, *job[:-1], channels=ch)
+        future = self.planner.submit(request)
         lay.pending = _Pending(handle, traj, ch, b, future, self.tick_index + ahead)
         handle._request_tick = self.tick_index
 

@@ -18,6 +18,7 @@ import os
 import time
 from collections import deque
 from pathlib import Path
+from typing import Callable
 
 log = logging.getLogger("rmdb.interaction_log")
 
@@ -72,6 +73,8 @@ class InteractionLog:
         self.dropped = 0
         self.last_error: str | None = None
         self.slowest_write_ms = 0.0
+        self._subscribers: list = []
+        self._annotators: list = []
         self._pending: deque[bytes] = deque()   # encoded lines not yet on disk, oldest first
         self._failing = False
         self._checked_mode = False
@@ -82,9 +85,31 @@ class InteractionLog:
                 self._failed(exc, "cannot create its directory; records are kept and retried",
                              count=False)
 
+    def subscribe(self, callback) -> Callable[[], None]:
+        """callback(record) after each record is written (or queued); returns the call that
+        unsubscribes. A callback that raises is logged, never breaks the write."""
+        self._subscribers.append(callback)
+        return lambda: self._subscribers.remove(callback) if callback in self._subscribers else None
+
+    def annotate(self, fields: Callable[[dict], dict]) -> None:
+        """fields(record) -> extra keys for every record from now on (an experiment's tags,
+        e.g. the demo's system and response time)."""
+        self._annotators.append(fields)
+
     def write(self, record: dict) -> bool:
         """Queue `record` and write everything queued; False if it is still waiting."""
+        for fields in self._annotators:
+            record = dict(record, **fields(record))
         self.records = (self.records + [record])[-RECENT_RECORDS:]
+        written = self._write(record)
+        for callback in list(self._subscribers):
+            try:
+                callback(record)
+            except Exception:  # noqa: BLE001 - a subscriber's bug must not lose records
+                log.exception("interaction log subscriber failed")
+        return written
+
+    def _write(self, record: dict) -> bool:
         if self.path is None:
             return True
         self._pending.append(json_line(record).encode("utf-8"))

@@ -103,7 +103,7 @@ class Performer:
                 else:
                     await self.clock.sleep(0.05)
         interrupted = self.busy() or self.speech.speaking()
-        self._cancel_motion()   # speech is cut when the new sentence starts (or below)
+        await self._end_motion()   # speech is cut when the new sentence starts (or below)
         perf = Performance(interrupted=interrupted, overlapped=overlapped)
         plans = []
         for g in interaction.gestures:
@@ -116,7 +116,8 @@ class Performer:
                 log.error("interaction gesture %s skipped: %s", g.name, exc)
         perf.gestures = [{"name": n, "layer": layer, "params": dict(params)} for n, layer, params in plans]
         started = asyncio.get_running_loop().create_future()
-        self._current = asyncio.ensure_future(self._run(plans, perf, started))
+        self._current = asyncio.get_running_loop().create_task(
+            self._run(plans, perf, started), name="performer-interaction")
         emotion = Emotion(interaction.emotion)
         prepared = None
         if interaction.sentence:   # synthesised while the first gesture is being synthesised
@@ -151,9 +152,23 @@ class Performer:
         if self._current is not None and not self._current.done():
             self._current.cancel()
 
+    async def _end_motion(self) -> None:
+        """Cancel the current interaction's task and wait until it has ended."""
+        task = self._current
+        self._cancel_motion()
+        if task is not None:
+            await asyncio.gather(task, return_exceptions=True)
+            if self._current is task:   # a concurrent perform() may have started its own
+                self._current = None
+
     def interrupt(self) -> None:
         self._cancel_motion()
         self.speech.cancel()
+
+    async def close(self) -> None:
+        """Interrupt, and wait until the current interaction's task has ended (shutdown)."""
+        self.speech.cancel()
+        await self._end_motion()
 
     async def _run(self, plans, perf: Performance, started: asyncio.Future) -> None:
         try:

@@ -1,18 +1,109 @@
-"""Transition planning off the event loop, in a worker process.
+"""Transition planners behind one interface: inline, worker thread, worker process.
 
-A worker thread shares the GIL with the loop: the pure-Python parts of planning (spline fits,
-verification loops) then delay ticks by up to the interpreter's switch interval. A process
-does not, so `executor.planner: process` is the default for the daemon. The worker builds its
-own TransitionPlanner from the robot description once (numba kernels load from the on-disk
-cache) and answers plan requests; results are plain arrays, so the round trip costs ~1 ms.
+OMPL's split: the transition planner (motion.planning.transition) sees a space (the robot's
+channels, limits and rate) and a validity checker (the self-collision checker); where it runs
+is this module's business. The executor gets one `Planner` and hands it `TransitionRequest`s:
+    InlinePlanner   plans on the caller's thread, now (the virtual clock: zero time,
+                    deterministically)
+    ThreadPlanner   one worker thread; shares the GIL with the loop, so the pure-Python parts
+                    of planning can delay ticks by up to the interpreter's switch interval
+    ProcessPlanner  one worker process that builds its own TransitionPlanner from the robot
+                    description (numba kernels load from the on-disk cache); results are
+                    plain arrays, so the round trip costs ~1 ms. The daemon's default.
 """
 
 from __future__ import annotations
 
 import multiprocessing
-from concurrent.futures import Future, ProcessPoolExecutor
+from abc import ABC, abstractmethod
+from concurrent.futures import Future, ProcessPoolExecutor, ThreadPoolExecutor
+from dataclasses import dataclass
 
-_worker = None
+import numpy as np
+
+PLANNER_CHOICES = ("process", "thread", "inline", "blend")
+
+
+@dataclass(frozen=True)
+class TransitionRequest:
+    """One transition to plan: from the commanded state to B's key pose, over `channels`."""
+
+    start_position: np.ndarray        # p0 over `channels`
+    start_velocity: np.ndarray        # v0 over `channels`, per second
+    target_frames: np.ndarray         # B's frames over `channels`
+    key_frame: int                    # index into target_frames where the transition ends
+    base_pose: np.ndarray             # the full frame for channels outside `channels`
+    continuation: np.ndarray | None   # the outgoing motion's next frames (for the blend)
+    blend_frames: int
+    seed: int                         # the RRT's seed: same request, same plan
+    channels: np.ndarray
+
+
+def plan_request(transition_planner, request: TransitionRequest):
+    """TransitionPlanner.plan for `request` (a module function: a worker process calls it)."""
+    r = request
+    return transition_planner.plan(r.start_position, r.start_velocity, r.target_frames,
+                                   r.key_frame, r.base_pose, r.continuation, r.blend_frames,
+                                   r.seed, channels=r.channels)
+
+
+class Planner(ABC):
+    """Where transitions are planned. `off_loop` planners answer later (submit's Future);
+    the executor then plans for the state a few ticks ahead while the motion plays on."""
+
+    off_loop: bool = True
+
+    @abstractmethod
+    def submit(self, request: TransitionRequest) -> Future:
+        """A Future of the TransitionPlan for `request`."""
+
+    def plan(self, request: TransitionRequest):
+        """The TransitionPlan for `request`, waiting for it."""
+        return self.submit(request).result()
+
+    def close(self) -> None:
+        """Stop any worker (a plan in progress is abandoned)."""
+
+
+class InlinePlanner(Planner):
+    """Plans on the caller's thread, at once."""
+
+    off_loop = False
+
+    def __init__(self, transition_planner):
+        self.transition = transition_planner
+
+    def plan(self, request: TransitionRequest):
+        return plan_request(self.transition, request)
+
+    def submit(self, request: TransitionRequest) -> Future:
+        future: Future = Future()
+        try:
+            future.set_result(self.plan(request))
+        except Exception as exc:  # noqa: BLE001 - delivered through the future, as off the loop
+            future.set_exception(exc)
+        return future
+
+
+class ThreadPlanner(Planner):
+    """Plans on one worker thread, started on the first request."""
+
+    def __init__(self, transition_planner):
+        self.transition = transition_planner
+        self._pool: ThreadPoolExecutor | None = None
+
+    def submit(self, request: TransitionRequest) -> Future:
+        if self._pool is None:
+            self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="rmdb-planner")
+        return self._pool.submit(plan_request, self.transition, request)
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown(wait=False, cancel_futures=True)
+            self._pool = None
+
+
+_worker = None   # the worker process's TransitionPlanner
 
 
 def _watch_parent(parent_pid: int) -> None:
@@ -42,21 +133,21 @@ def _init(description_path: str, rate_hz: float, transition_config, parent_pid: 
     _worker = TransitionPlanner(robot, checker, rate_hz, transition_config)
 
 
-def _plan(args: tuple, kwargs: dict):
-    return _worker.plan(*args, **kwargs)
+def _plan_in_worker(request: TransitionRequest):
+    return plan_request(_worker, request)
 
 
 def _ping() -> bool:
     return _worker is not None
 
 
-class ProcessPlanner:
-    """submit(*args, **kwargs) -> Future of TransitionPlanner.plan(*args, **kwargs)."""
+class ProcessPlanner(Planner):
+    """Plans in one worker process (spawned: no fork of a threaded, running loop)."""
 
     def __init__(self, description_path, rate_hz: float, transition_config):
-        ctx = multiprocessing.get_context("spawn")  # no fork of a threaded, running loop
         import os
 
+        ctx = multiprocessing.get_context("spawn")
         self.pool = ProcessPoolExecutor(max_workers=1, mp_context=ctx, initializer=_init,
                                         initargs=(str(description_path), rate_hz, transition_config,
                                                   os.getpid()))
@@ -65,8 +156,12 @@ class ProcessPlanner:
         """Start the worker and wait until its planner is built."""
         self.pool.submit(_ping).result(timeout=timeout_s)
 
-    def submit(self, *args, **kwargs) -> Future:
-        return self.pool.submit(_plan, args, kwargs)
+    def worker_pids(self) -> list[int]:
+        """The worker process ids (for tests and diagnostics)."""
+        return list(getattr(self.pool, "_processes", {}) or {})
+
+    def submit(self, request: TransitionRequest) -> Future:
+        return self.pool.submit(_plan_in_worker, request)
 
     def close(self) -> None:
         """Stop the worker: politely, then for sure (a plan in progress is abandoned)."""
@@ -77,3 +172,30 @@ class ProcessPlanner:
             if p.is_alive():
                 p.terminate()
                 p.join(timeout=1.0)
+
+
+def effective_planner(configured: str, virtual_clock: bool) -> str:
+    """The planner the daemon uses for `executor.planner: configured`: on a virtual clock a
+    plan takes zero simulated time, so off-loop planners become inline (deterministic)."""
+    if virtual_clock and configured in ("thread", "process"):
+        return "inline"
+    return configured
+
+
+def make_planner(choice: str, robot, checker, rate_hz: float, transition_config,
+                 description_path=None) -> Planner | None:
+    """The Planner for `choice` (see PLANNER_CHOICES); None for "blend" (eq. 3.11 only)."""
+    if choice == "blend":
+        return None
+    if choice == "process":
+        planner = ProcessPlanner(description_path, rate_hz, transition_config)
+        planner.warm_up()
+        return planner
+    from ..motion.planning.transition import TransitionPlanner
+
+    transition = TransitionPlanner(robot, checker, rate_hz, transition_config)
+    if choice == "thread":
+        return ThreadPlanner(transition)
+    if choice == "inline":
+        return InlinePlanner(transition)
+    raise ValueError(f"executor.planner: unknown {choice!r}; one of {', '.join(PLANNER_CHOICES)}")

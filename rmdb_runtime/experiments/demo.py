@@ -51,23 +51,27 @@ def _configure(config_path, system: str | None, out_dir: Path, sock_dir: Path):
 
 async def _run(scenario: Scenario, cfg, speed: float | None, echo, system: str) -> dict:
     from ..daemon.app import Runtime
+    from ..drivers.mock import MockDriver
 
     if cfg.interactions_path.exists():
         cfg.interactions_path.unlink()
-    rt = Runtime(cfg)
-    rt.clock_speed = speed
+    rt = Runtime(cfg, clock_speed=speed)
+    if not isinstance(rt.driver, MockDriver):   # _configure chose it: its recording feeds the plots
+        raise RmdbError(f"the demo runs on the mock driver, not {type(rt.driver).__name__}")
     records: list[dict] = []
-    write = rt.interaction_log.write
+    clock0 = {"t0": 0.0}
 
-    def log_and_print(rec: dict) -> None:
-        rec = dict(rec, system=system)
+    def tags(rec: dict) -> dict:
+        """Every record says its system; an interaction also its response time."""
         if rec["event"] == "presence":
-            write(rec)
+            return {"system": system}
+        return {"system": system, "response_s": response_s(rec)}
+
+    def collect_and_print(rec: dict) -> None:
+        if rec["event"] == "presence":
             return
-        rs = response_s(rec)
-        rec["response_s"] = rs
         records.append(rec)
-        write(rec)
+        rs = rec["response_s"]
         if echo and rec["event"] == "utterance":
             gestures = ", ".join(f"{g['name']}" + (f"({_short(g['params'])})" if g["params"] else "")
                                  for g in rec["gestures"]) or "-"
@@ -78,13 +82,12 @@ async def _run(scenario: Scenario, cfg, speed: float | None, echo, system: str) 
         elif echo and rec["event"] == "arrival":
             echo(f"{'':11}robot greets {rec['speaker']}: {rec['sentence']}")
 
-    clock0 = {"t0": 0.0}
-    rt.interaction_log.write = log_and_print
+    rt.annotate(tags)
+    rt.subscribe(collect_and_print)
     task = asyncio.create_task(rt.run())
-    for _ in range(2000):
-        if rt.control.server is not None or task.done():
-            break
-        await asyncio.sleep(0.01)
+    ready = asyncio.create_task(rt.ready.wait())
+    await asyncio.wait({ready, task}, timeout=20.0, return_when=asyncio.FIRST_COMPLETED)
+    ready.cancel()
     if task.done():
         await task
     t0 = clock0["t0"] = rt.clock.now()
@@ -93,18 +96,18 @@ async def _run(scenario: Scenario, cfg, speed: float | None, echo, system: str) 
         if ev.action == "arrive" or ev.action == "move":
             if echo and ev.action == "arrive":
                 echo(f"{ev.t_s:7.2f} s  {ev.person} arrives at ({ev.at_m[0]:+.1f}, {ev.at_m[1]:.1f}, {ev.at_m[2]:.1f}) m")
-            await rt._person({"id": ev.person, "at": list(ev.at_m)})
+            await rt.person_at(ev.person, list(ev.at_m))
         elif ev.action == "leave":
             if echo:
                 echo(f"{ev.t_s:7.2f} s  {ev.person} leaves")
-            await rt._person({"id": ev.person, "leave": True})
+            await rt.leave(ev.person)
         else:
             text = ev.heard if ev.heard is not None else ev.sentence
-            await rt._hear({"sentence": text, "speaker": ev.person, "wait": False})
+            await rt.hear(text, speaker=ev.person, wait=False)
     await rt.clock.sleep_until(t0 + scenario.duration_s)
     status = rt.executor.status()
     recording = rt.driver.recording()
-    rt._shutdown.set()
+    rt.shutdown()
     await asyncio.wait_for(task, 120)
     return {"records": records, "executor": status, "recording": recording, "t0": t0,
             "robot": rt.robot, "checker": rt.checker}

@@ -1,0 +1,77 @@
+"""The control socket's commands: each checks its JSON arguments at the wire and calls the
+Runtime's public API (so the socket, the demo and the tests drive the same methods).
+
+    ping      {}                                         -> {"pid"}
+    status    {}                                         -> the daemon's status
+    gesture   {"name", "params"?, "layer"?, "wait"?}     -> what plays, and its outcome with wait
+    gestures  {}                                         -> the library's gestures and rejects
+    stop      {}                                         -> {"holding": true}
+    shutdown  {}                                         -> {"shutting_down": true}
+    hear      {"sentence", "speaker"?, "speaker_at"?, "wait"?} -> the interaction record
+    person    {"id", "at"} arrives or moves; {"id", "leave": true} leaves
+    say       {"sentence", "emotion"?}                   -> {"speech_start_s", "errors"}
+    rules     {}                                         -> loaded rules, errors, budget
+"""
+
+from __future__ import annotations
+
+import os
+
+from .. import wire
+
+
+def make_handlers(rt) -> dict:
+    """{command: async handler(args) -> result} for `rt` (a Runtime)."""
+
+    async def ping(args: dict) -> dict:
+        return {"pid": os.getpid()}
+
+    async def status(args: dict) -> dict:
+        return rt.status()
+
+    async def gesture(args: dict) -> dict:
+        name = wire.name_field(args, "name")
+        params = wire.gesture_params(args.get("params"))
+        layer = wire.name_field(args, "layer", required=False)
+        wait = wire.flag_field(args, "wait", False)
+        return await rt.gesture(name, params, layer, wait=wait)
+
+    async def gestures(args: dict) -> dict:
+        return rt.gestures()
+
+    async def stop(args: dict) -> dict:
+        rt.stop("stop command")
+        return {"holding": True}
+
+    async def shutdown(args: dict) -> dict:
+        rt.shutdown()
+        return {"shutting_down": True}
+
+    async def hear(args: dict) -> dict:
+        sentence = wire.text_field(args, "sentence")
+        at = args.get("speaker_at")
+        if at is not None:
+            at = wire.position_m(at, "speaker_at")
+        speaker = wire.name_field(args, "speaker", default="speaker")
+        wait = wire.flag_field(args, "wait", True)
+        return await rt.hear(sentence, speaker=speaker, at=at, wait=wait)
+
+    async def person(args: dict) -> dict:
+        pid = wire.name_field(args, "id")
+        if wire.flag_field(args, "leave", False):
+            await rt.leave(pid)
+            return {"people": len(rt.people)}
+        arrived = await rt.person_at(pid, wire.position_m(args.get("at"), "at"))
+        return {"people": len(rt.people), "arrived": arrived}
+
+    async def say(args: dict) -> dict:
+        sentence = wire.text_field(args, "sentence")
+        emotion = wire.name_field(args, "emotion", default="NORMAL")
+        return await rt.say(sentence, emotion)
+
+    async def rules(args: dict) -> dict:
+        return rt.rules_status()
+
+    return {"ping": ping, "status": status, "gesture": gesture, "gestures": gestures,
+            "stop": stop, "shutdown": shutdown, "hear": hear, "person": person, "say": say,
+            "rules": rules}
