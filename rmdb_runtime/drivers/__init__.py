@@ -6,8 +6,10 @@ Backends are picked by name from config (`driver.name`), like python-can's inter
     can      canbus.py       python-can, any interface it supports
     serial   serial_port.py  pyserial, any URL it supports (/dev/ttyUSB0, loop://, socket://)
 
-The channel map (`channel_map.yaml`) holds the calibration between joint units and actuator
-values and the wire layout of each bus.
+Each backend declares its options as a frozen dataclass (`MockOptions`, `CanOptions`,
+`SerialOptions`); config's `driver.<name>` sections are parsed from them. The channel map
+(`channel_map.yaml`) holds the calibration between joint units and actuator values and the
+wire layout of each bus.
 """
 
 from __future__ import annotations
@@ -15,9 +17,9 @@ from __future__ import annotations
 import importlib
 from pathlib import Path
 
-from .base import DEFAULT_RATE_HZ, Driver, Health
+from .base import DEFAULT_RATE_HZ, Driver, DriverOptions, Health
 
-BACKENDS = {
+BACKENDS = {   # the one list of backend names: config's driver.name, driver.<name> sections
     "mock": ("rmdb_runtime.drivers.mock", "MockDriver"),
     "can": ("rmdb_runtime.drivers.canbus", "CanDriver"),
     "serial": ("rmdb_runtime.drivers.serial_port", "SerialDriver"),
@@ -34,11 +36,18 @@ def driver_class(name: str) -> type[Driver]:
     return getattr(importlib.import_module(module), cls)
 
 
-def make_driver(name: str, robot, options: dict | None = None, clock=None,
+def options_class(name: str) -> type[DriverOptions]:
+    """The options dataclass of backend `name` (imports the backend's module)."""
+    return driver_class(name).Options
+
+
+def make_driver(name: str, robot, options: DriverOptions | dict | None = None, clock=None,
                 rate_hz: float = DEFAULT_RATE_HZ) -> Driver:
-    """Build the backend `name` for `robot` with its options block from config; `rate_hz` is
-    the setpoint stream's rate (the wire-level velocity limit is per frame at that rate)."""
-    return driver_class(name)(robot, dict(options or {}), clock=clock, rate_hz=rate_hz)
+    """Build the backend `name` for `robot` with its options (the config's, or a dict checked
+    the same way; missing keys take the declared defaults); `rate_hz` is the setpoint
+    stream's rate (the wire-level velocity limit is per frame at that rate)."""
+    return driver_class(name)(robot, options, clock=clock, rate_hz=rate_hz)
 
 
-__all__ = ["BACKENDS", "DEFAULT_CHANNEL_MAP", "Driver", "Health", "driver_class", "make_driver"]
+__all__ = ["BACKENDS", "DEFAULT_CHANNEL_MAP", "Driver", "DriverOptions", "Health", "driver_class",
+           "make_driver", "options_class"]

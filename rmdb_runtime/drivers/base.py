@@ -14,7 +14,10 @@ this last line of defence had to slow; the executor keeps it at zero). Writes ar
 by a lock, so a `StallGuard` thread can send hold frames while the tick loop is stalled. Backends over real I/O share
 `ReconnectingDriver`: a failing port or bus is reported in health, frames during the outage
 are dropped (a stale setpoint must never be replayed), and the connection is retried with
-exponential backoff.
+exponential backoff on the injected clock.
+
+Each backend declares its options as a frozen dataclass (`Options`); config's `driver.<name>`
+section is parsed from it, and a plain dict given to a driver goes through the same checks.
 """
 
 from __future__ import annotations
@@ -24,10 +27,13 @@ import threading
 import time
 from abc import ABC, abstractmethod
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 
-from ..errors import DriverError
+from ..errors import ConfigError, DriverError
+from ..schema import Invalid, coerce, setting
+from ..yamlio import format_key_path
 
 log = logging.getLogger("rmdb.driver")
 
@@ -53,14 +59,39 @@ class Health:
         return asdict(self)
 
 
+@dataclass(frozen=True)
+class DriverOptions:
+    """A backend without options."""
+
+
+@dataclass(frozen=True)
+class ReconnectOptions(DriverOptions):
+    """What every backend over real I/O shares (`ReconnectingDriver`)."""
+
+    channel_map: Path | None = setting(None, "calibration and wire layout; None: the packaged "
+                                             "map (drivers/channel_map.yaml)")
+    reconnect_initial_s: float = setting(0.1, "first retry delay after an I/O failure", gt=0.0)
+    reconnect_max_s: float = setting(5.0, "ceiling of the doubling retry delay", gt=0.0)
+
+
+def driver_options(cls: type, options, backend: str):
+    """`options` (an instance of `cls`, a dict from a test or bench, or None) as `cls`; a
+    bad dict is a ConfigError naming the key, as in a config file."""
+    try:
+        return coerce(cls, options, ("driver", backend))
+    except Invalid as exc:
+        raise ConfigError(f"key '{format_key_path(exc.keys)}': {exc.message}") from None
+
+
 class Driver(ABC):
     """Base of all backends. Subclasses implement _open, _close, _write, and optionally _read."""
 
     backend = "abstract"
+    Options: type = DriverOptions
 
-    def __init__(self, robot, options: dict, clock=None, rate_hz: float = DEFAULT_RATE_HZ):
+    def __init__(self, robot, options=None, clock=None, rate_hz: float = DEFAULT_RATE_HZ):
         self.robot = robot
-        self.options = options
+        self.options = driver_options(self.Options, options, self.backend)
         self.clock = clock
         self._lower = robot.lower
         self._upper = robot.upper
@@ -182,15 +213,16 @@ class Driver(ABC):
 
 
 class ReconnectingDriver(Driver):
-    """A driver over real I/O that survives the port or bus going away.
+    """A driver over real I/O that survives the port or bus going away (`ReconnectOptions`).
+    Retry times are on the injected clock when there is one (simulated time backs off in
+    simulated seconds), else on time.monotonic."""
 
-    Options: reconnect_initial_s (first retry delay), reconnect_max_s (backoff ceiling).
-    """
+    Options = ReconnectOptions
 
-    def __init__(self, robot, options: dict, clock=None, rate_hz: float = DEFAULT_RATE_HZ):
+    def __init__(self, robot, options=None, clock=None, rate_hz: float = DEFAULT_RATE_HZ):
         super().__init__(robot, options, clock, rate_hz)
-        self._backoff_initial_s = float(options.get("reconnect_initial_s", 0.1))
-        self._backoff_max_s = float(options.get("reconnect_max_s", 5.0))
+        self._backoff_initial_s = self.options.reconnect_initial_s
+        self._backoff_max_s = self.options.reconnect_max_s
         self._backoff_s = self._backoff_initial_s
         self._next_attempt_s = 0.0
         self._connected = False
@@ -235,11 +267,14 @@ class ReconnectingDriver(Driver):
         self._set_state("fault", f"{type(exc).__name__}: {exc}")
         self._disconnect()
         self._connected = False
-        self._next_attempt_s = time.monotonic() + self._backoff_s
+        self._next_attempt_s = self._now_s() + self._backoff_s
         self._backoff_s = min(self._backoff_s * 2.0, self._backoff_max_s)
 
+    def _now_s(self) -> float:
+        return self.clock.now() if self.clock is not None else time.monotonic()
+
     def _try_reconnect(self) -> bool:
-        if time.monotonic() < self._next_attempt_s:
+        if self._now_s() < self._next_attempt_s:
             return False
         try:
             self._connect()

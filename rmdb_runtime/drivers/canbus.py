@@ -2,18 +2,30 @@
 slcan, virtual, ...). Frame layout: see channel_map.yaml; in short, per 42-channel frame,
 six setpoint frames of up to eight 8-bit valve values at setpoint_base_id + k, then a SYNC
 frame at sync_id carrying a sequence byte, on which the controller latches all channels at
-once. Options (config `driver.can`): interface, channel, bitrate, channel_map,
-reconnect_initial_s, reconnect_max_s.
+once. Options: `CanOptions` (config `driver.can`).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import can
 import numpy as np
 
+from ..schema import setting
 from . import DEFAULT_CHANNEL_MAP
-from .base import DEFAULT_RATE_HZ, ReconnectingDriver
+from .base import DEFAULT_RATE_HZ, ReconnectingDriver, ReconnectOptions
 from .calibration import load_channel_map
+
+
+@dataclass(frozen=True)
+class CanOptions(ReconnectOptions):
+    """The bus python-can opens (config `driver.can`)."""
+
+    interface: str = setting("socketcan", "any python-can interface: socketcan, pcan, kvaser, "
+                                          "virtual...")
+    channel: str = setting("can0", "the interface's channel")
+    bitrate: int = setting(1000000, "bits per second", gt=0)
 
 
 def setpoint_messages(raw: np.ndarray, layout: dict, seq: int) -> list[can.Message]:
@@ -30,14 +42,16 @@ def setpoint_messages(raw: np.ndarray, layout: dict, seq: int) -> list[can.Messa
 
 class CanDriver(ReconnectingDriver):
     backend = "can"
+    Options = CanOptions
 
-    def __init__(self, robot, options: dict, clock=None, rate_hz: float = DEFAULT_RATE_HZ):
+    def __init__(self, robot, options: CanOptions | dict | None = None, clock=None,
+                 rate_hz: float = DEFAULT_RATE_HZ):
         super().__init__(robot, options, clock, rate_hz)
-        self.map = load_channel_map(options.get("channel_map") or DEFAULT_CHANNEL_MAP, robot)
+        options = self.options
+        self.map = load_channel_map(options.channel_map or DEFAULT_CHANNEL_MAP, robot)
         self.layout = self.map.can
-        self.bus_kwargs = {k: options[k] for k in ("interface", "channel", "bitrate")
-                           if options.get(k) is not None}
-        self.bus_kwargs.setdefault("interface", "virtual")
+        self.bus_kwargs = {"interface": options.interface, "channel": options.channel,
+                           "bitrate": options.bitrate}
         self.bus: can.BusABC | None = None
         self._seq = 0
         self._feedback = np.full(self.map.n_channels, np.nan)

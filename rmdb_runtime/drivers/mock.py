@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import collections
 import os
+from dataclasses import dataclass
 from pathlib import Path
 
 import numba
@@ -21,8 +22,22 @@ import numpy as np
 
 from ..atomic import atomic_open
 from ..clock import MonotonicClock
+from ..schema import setting
 
-from .base import DEFAULT_RATE_HZ, Driver
+from .base import DEFAULT_RATE_HZ, Driver, DriverOptions
+
+
+@dataclass(frozen=True)
+class MockOptions(DriverOptions):
+    """The simulated pneumatics (config `driver.mock`)."""
+
+    time_constant_s: float = setting(0.12, "pneumatic lag of each channel", gt=0.0)
+    damping_ratio: float = setting(0.9, "damping of the second-order lag", gt=0.0)
+    rate_limit_scale: float = setting(1.2, "valve flow limit, times the description's velocity "
+                                           "limit", gt=0.0)
+    substep_s: float = setting(0.002, "physics integration step", gt=0.0)
+    record_frames: int = setting(18000, "commanded/measured frames kept in memory", gt=0)
+    record_path: Path | None = setting(None, "npz written atomically at close, when set")
 
 
 @numba.njit(cache=True, nogil=True)
@@ -48,15 +63,18 @@ def integrate(x, v, u, lower, upper, rate_limit, tau_s, zeta, dt_s, steps):
 
 class MockDriver(Driver):
     backend = "mock"
+    Options = MockOptions
 
-    def __init__(self, robot, options: dict, clock=None, rate_hz: float = DEFAULT_RATE_HZ):
+    def __init__(self, robot, options: MockOptions | dict | None = None, clock=None,
+                 rate_hz: float = DEFAULT_RATE_HZ):
         super().__init__(robot, options, clock or MonotonicClock(), rate_hz)
-        self.time_constant_s = float(options.get("time_constant_s", 0.12))
-        self.damping_ratio = float(options.get("damping_ratio", 0.9))
-        self.substep_s = float(options.get("substep_s", 0.002))
-        self.rate_limit = robot.velocity_limit * float(options.get("rate_limit_scale", 1.2))
-        self.record_path = options.get("record_path")
-        record_frames = int(options.get("record_frames", 18000))
+        options = self.options
+        self.time_constant_s = options.time_constant_s
+        self.damping_ratio = options.damping_ratio
+        self.substep_s = options.substep_s
+        self.rate_limit = robot.velocity_limit * options.rate_limit_scale
+        self.record_path = options.record_path
+        record_frames = options.record_frames
         self.commanded = collections.deque(maxlen=record_frames)  # (t, frame)
         self.measured = collections.deque(maxlen=record_frames)
         self.position = robot.neutral

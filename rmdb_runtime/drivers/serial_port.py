@@ -3,21 +3,31 @@ socket://host:port, rfc2217://...). Frame (see channel_map.yaml):
 
     0xA5 0x5A | type | seq | len | payload[len] | crc16 big-endian
 
-CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF) over type, seq, len and payload. Options
-(config `driver.serial`): url, baudrate, write_timeout_s, channel_map, reconnect_initial_s,
-reconnect_max_s.
+CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF) over type, seq, len and payload. Options:
+`SerialOptions` (config `driver.serial`).
 """
 
 from __future__ import annotations
 
 import binascii
+from dataclasses import dataclass
 
 import numpy as np
 import serial
 
+from ..schema import setting
 from . import DEFAULT_CHANNEL_MAP
-from .base import DEFAULT_RATE_HZ, ReconnectingDriver
+from .base import DEFAULT_RATE_HZ, ReconnectingDriver, ReconnectOptions
 from .calibration import load_channel_map
+
+
+@dataclass(frozen=True)
+class SerialOptions(ReconnectOptions):
+    """The port pyserial opens (config `driver.serial`)."""
+
+    url: str = setting("/dev/ttyUSB0", "any pyserial URL: /dev/ttyUSB0, loop://, socket://host:port")
+    baudrate: int = setting(115200, "bits per second", gt=0)
+    write_timeout_s: float = setting(0.02, "a write blocked longer than this is an I/O failure", gt=0.0)
 
 
 def crc16(data: bytes) -> int:
@@ -65,18 +75,21 @@ class FrameParser:
 
 class SerialDriver(ReconnectingDriver):
     backend = "serial"
+    Options = SerialOptions
 
-    def __init__(self, robot, options: dict, clock=None, rate_hz: float = DEFAULT_RATE_HZ):
+    def __init__(self, robot, options: SerialOptions | dict | None = None, clock=None,
+                 rate_hz: float = DEFAULT_RATE_HZ):
         super().__init__(robot, options, clock, rate_hz)
-        self.map = load_channel_map(options.get("channel_map") or DEFAULT_CHANNEL_MAP, robot)
+        options = self.options
+        self.map = load_channel_map(options.channel_map or DEFAULT_CHANNEL_MAP, robot)
         layout = self.map.serial
         self.header = bytes(layout.get("header", [0xA5, 0x5A]))
         self.type_setpoint = int(layout.get("type_setpoint", 0x01))
         self.type_hold = int(layout.get("type_hold", 0x02))
         self.type_feedback = int(layout.get("type_feedback", 0x81))
-        self.url = str(options.get("url", "loop://"))
-        self.baudrate = int(options.get("baudrate", 115200))
-        self.write_timeout_s = float(options.get("write_timeout_s", 0.02))
+        self.url = options.url
+        self.baudrate = options.baudrate
+        self.write_timeout_s = options.write_timeout_s
         self.port: serial.SerialBase | None = None
         self.parser = FrameParser(self.header)
         self._seq = 0
