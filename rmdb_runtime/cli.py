@@ -42,7 +42,9 @@ def _config(args):
     cfg = load_config(args.config or os.environ.get("RMDB_CONFIG"),
                       driver=getattr(args, "driver", None))
     if getattr(args, "socket", None):
-        cfg.control.socket_path = Path(args.socket).resolve()
+        from dataclasses import replace
+
+        cfg = replace(cfg, control=replace(cfg.control, socket_path=Path(args.socket).resolve()))
     return cfg
 
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import asyncio
 import tempfile
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -36,8 +37,8 @@ async def _soak(hours: float, seed: int, config_path) -> dict:
     rng = np.random.default_rng(seed)
     with tempfile.TemporaryDirectory(prefix="rmdb-soak-") as tmp:
         tmp = Path(tmp)
-        cfg = _configure(config_path, "I+P", tmp, tmp)
-        cfg.interactions_path = None            # a soak's log would only measure the disk
+        cfg = replace(_configure(config_path, "I+P", tmp, tmp),
+                      interactions_path=None)   # a soak's log would only measure the disk
         rt = Runtime(cfg)
         rt.clock_speed = None
         robot, checker = rt.robot, rt.checker

@@ -17,6 +17,7 @@ import os
 import signal
 import sys
 import time
+from dataclasses import replace
 
 import numpy as np
 
@@ -77,7 +78,7 @@ class Runtime:
         self.driver = make_driver(config.driver_name, self.robot, config.driver, clock=self.clock,
                                   rate_hz=config.executor.rate_hz)
         if isinstance(self.clock, VirtualClock) and config.executor.planner in ("thread", "process"):
-            config.executor.planner = "inline"  # simulated time: plans take zero time, deterministically
+            self.config = config = replace(config, executor=replace(config.executor, planner="inline"))  # simulated time: plans take zero time, deterministically
         self.checker = SelfCollisionChecker(self.robot)
         self.checker.warm_up()
         planner = TransitionPlanner(self.robot, self.checker, config.executor.rate_hz, config.transition)

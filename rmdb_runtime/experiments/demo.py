@@ -32,21 +32,22 @@ DEFAULT_SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "receptio
 
 
 def _configure(config_path, system: str | None, out_dir: Path, sock_dir: Path):
+    """The config at `config_path` as the demo runs it: virtual clock, mock robot, no sensors."""
     cfg = load_config(config_path)
-    cfg.clock = "virtual"
-    cfg.driver_name = "mock"
-    cfg.speech = replace(cfg.speech, backend="text")
-    cfg.camera = replace(cfg.camera, backend="none")
-    cfg.tts = replace(cfg.tts, backend="silent")
-    cfg.kv = replace(cfg.kv, backend="memory", snapshot_path=None)
-    cfg.control = replace(cfg.control, socket_path=sock_dir / "control.sock")
-    cfg.interactions_path = out_dir / "interactions.jsonl"
+    executor, rules = cfg.executor, cfg.rules
     if system is not None:
         if system not in SYSTEMS:
             raise RmdbError(f"--system: unknown {system!r}; one of {', '.join(SYSTEMS)}")
-        cfg.executor.interruptible = SYSTEMS[system]["interruptible"]
-        cfg.rules = replace(cfg.rules, parametric=SYSTEMS[system]["parametric"])
-    return cfg
+        executor = replace(executor, interruptible=SYSTEMS[system]["interruptible"])
+        rules = replace(rules, parametric=SYSTEMS[system]["parametric"])
+    return replace(
+        cfg, clock="virtual", driver_name="mock", executor=executor, rules=rules,
+        speech=replace(cfg.speech, backend="text"),
+        camera=replace(cfg.camera, backend="none"),
+        tts=replace(cfg.tts, backend="silent"),
+        kv=replace(cfg.kv, backend="memory", snapshot_path=None),
+        control=replace(cfg.control, socket_path=sock_dir / "control.sock"),
+        interactions_path=out_dir / "interactions.jsonl")
 
 
 async def _run(scenario: Scenario, cfg, speed: float | None, echo, system: str) -> dict:
