@@ -24,13 +24,13 @@ from __future__ import annotations
 import asyncio
 import logging
 import time
-from dataclasses import dataclass
 
 import numpy as np
 
 from ..drivers.stall_guard import StallGuard
 
 from ..clock import Clock
+from ..config import ExecutorConfig
 from ..errors import DriverFaultError, GestureError
 from ..motion.blend import (decaying_extrapolation, min_jerk, min_jerk_duration,
                            min_jerk_path, motion_graph_alpha, motion_graph_blend)
@@ -44,20 +44,6 @@ LAYER_PARTS = {
     "face": ("face",),
 }
 GAZE_FACE_CHANNELS = ("eye_yaw_l", "eye_yaw_r", "eye_pitch")  # eyes belong to gaze, not face
-
-
-@dataclass
-class ExecutorConfig:
-    rate_hz: float = 30.0
-    blend_frames: int = 10
-    handback_s: float = 0.5
-    shutdown_ease_s: float = 2.0
-    interruptible: bool = True
-    layers: tuple[str, ...] = ("gaze", "gesture", "face")
-    stats_window_ticks: int = 9000
-    clamp_log_interval_s: float = 5.0
-    planner: str = "process"  # process | thread | inline (virtual clock) | blend (eq. 3.11 only)
-    plan_lookahead_ticks: int = 2  # a transition starts this many ticks after it is asked for
 
 
 class PlayHandle:
