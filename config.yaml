@@ -1,6 +1,8 @@
 # rmdb-runtime default configuration: mock hardware, the shipped robot description and
 # gestures. Relative paths are relative to this file. Every key is validated at start-up;
-# a bad value is reported with this file's name and the key's line.
+# a bad value is reported with this file's name and the key's line. These comments are the
+# settings' documentation; types, defaults and bounds are declared in rmdb_runtime/config.py
+# (driver options in each backend's module), a key left out takes its declared default.
 robot:
   description: database/robot.yaml
 
@@ -75,6 +77,7 @@ rules:                        # episode rules (thesis 5.3.2, appendix C)
   idle_s: 8.0                 # nobody spoke for this long: action rules (idle gaze, ...) fire
   parametric: true            # false: gestures at default parameters (the thesis' NP systems)
   language: en                # stop-word list of the keyword scorer
+  stopwords_file: null        # function words of your own; null: the shipped stopwords/<language>.txt
   fallback_sentence: "Can you say it one more time, please?"
   robot_name: Actroid         # written to robot.name at start unless already set
   budget_s: 0.2               # wall time for one round of rule code (all preconditions + the
