@@ -37,9 +37,16 @@ async def _soak(hours: float, seed: int, config_path) -> dict:
     rng = np.random.default_rng(seed)
     with tempfile.TemporaryDirectory(prefix="rmdb-soak-") as tmp:
         tmp = Path(tmp)
+<<<<<<< HEAD
         cfg = _configure(config_path, "I+P", tmp, tmp)
         cfg = replace(cfg, interactions_path=None)   # a soak's log would only measure the disk
         rt = Runtime(cfg, clock_speed=None)
+=======
+        cfg = replace(_configure(config_path, "I+P", tmp, tmp),
+                      interactions_path=None)   # a soak's log would only measure the disk
+        rt = Runtime(cfg)
+        rt.clock_speed = None
+>>>>>>> wt-h-config
         robot, checker = rt.robot, rt.checker
         buf: list[np.ndarray] = []
         counts = {"frames": 0, "out_of_limits": 0, "colliding": 0}
