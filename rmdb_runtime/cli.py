@@ -68,7 +68,7 @@ WAIT_TIMEOUT_S = 120.0       # ... unless the request waits for a gesture or an 
 def _call(args, cmd: str, payload: dict | None = None, waits: bool = False) -> dict:
     """One request to the daemon; every failure is one clear line (NoDaemonError: exit 3,
     RmdbError: exit 1), never a traceback."""
-    from .daemon.control import request
+    from .client import request
 
     timeout_s = getattr(args, "timeout", None) or (WAIT_TIMEOUT_S if waits else REQUEST_TIMEOUT_S)
     reply = request(_socket_path(args), cmd, payload, timeout_s=timeout_s)
@@ -755,7 +755,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(stream=sys.stderr, level=logging.INFO, format=LOG_FORMAT)
     args = build_parser().parse_args(argv)
-    from .daemon.control import NoDaemonError
+    from .client import NoDaemonError
 
     try:
         return args.func(args)

@@ -111,7 +111,7 @@ def daemon(tmp_path):
     proc = subprocess.Popen([sys.executable, "-m", "rmdb_runtime.cli", "--config", str(cfg), "run"],
                             cwd=REPO, stderr=subprocess.PIPE, text=True)
     sock = tmp_path / "control.sock"
-    from rmdb_runtime.daemon.control import request
+    from rmdb_runtime.client import request
 
     for _ in range(1200):  # a first start on a fresh machine compiles the numba kernels
         if proc.poll() is not None:
@@ -250,7 +250,7 @@ class RealDaemon:
         self._stderr = open(self.stderr_path, "w")
         self.proc = subprocess.Popen([sys.executable, "-m", "rmdb_runtime.cli", "--config", str(cfg), "run"],
                                      cwd=REPO, stderr=self._stderr, text=True)
-        from rmdb_runtime.daemon.control import request
+        from rmdb_runtime.client import request
 
         for _ in range(1200):  # a first start on a fresh machine compiles the numba kernels
             if self.proc.poll() is not None:
@@ -266,7 +266,7 @@ class RealDaemon:
         raise RuntimeError("daemon did not come up")
 
     def request(self, cmd: str, args: dict | None = None, timeout_s: float = 5.0) -> dict:
-        from rmdb_runtime.daemon.control import request
+        from rmdb_runtime.client import request
 
         return request(self.sock, cmd, args, timeout_s=timeout_s)
 

@@ -12,7 +12,7 @@ from conftest import REPO
 def running_daemon(cfg, sock):
     """Start `rmdb run --config cfg`, wait until `sock` answers ping, yield the process; kill
     it afterwards if the test did not end it."""
-    from rmdb_runtime.daemon.control import request
+    from rmdb_runtime.client import request
 
     proc = subprocess.Popen([sys.executable, "-m", "rmdb_runtime.cli", "--config", str(cfg), "run"],
                             cwd=REPO, stderr=subprocess.PIPE, text=True)

@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from rmdb_runtime.daemon.control import request
+from rmdb_runtime.client import request
 
 from conftest import REPO, rmdb, write_config
 

@@ -15,7 +15,7 @@ import time
 import numpy as np
 import pytest
 
-from rmdb_runtime.daemon.control import request
+from rmdb_runtime.client import request
 from rmdb_runtime.daemon.interaction_log import InteractionLog, json_line
 
 from conftest import REPO, rmdb, write_config

@@ -10,7 +10,7 @@ import time
 
 import pytest
 
-from rmdb_runtime.daemon.control import request
+from rmdb_runtime.client import request
 
 from conftest import REPO, rmdb, write_config
 

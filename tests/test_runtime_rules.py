@@ -11,7 +11,7 @@ import time
 import pytest
 
 from rmdb_runtime.config import load_config
-from rmdb_runtime.daemon.control import request
+from rmdb_runtime.client import request
 from rmdb_runtime.daemon.app import Runtime
 
 from conftest import REPO, rmdb, start_runtime as _start, stop_runtime as _stop, write_config

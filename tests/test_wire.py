@@ -10,7 +10,8 @@ import time
 import pytest
 
 from rmdb_runtime import wire
-from rmdb_runtime.daemon.control import ControlServer, request
+from rmdb_runtime.client import request
+from rmdb_runtime.daemon.control import ControlServer
 from rmdb_runtime.errors import RmdbError
 from rmdb_runtime.wire import WireError, dumps_strict, parse_request_line
 

@@ -173,7 +173,7 @@ def _daemon_rss_mb(config_path) -> dict:
     proc = subprocess.Popen([sys.executable, "-m", "rmdb_runtime.cli", "--config", str(cfg_path), "run"],
                             stderr=subprocess.DEVNULL, stdout=subprocess.DEVNULL)
     try:
-        from ..daemon.control import request
+        from ..client import request
 
         for _ in range(300):
             if sock.exists():

@@ -10,13 +10,13 @@ longer than max_line_bytes is answered with too_long and skipped up to its newli
 are parsed strictly and replies written strictly (wire.py: finite numbers, bounded integers
 and nesting). A connection that sends nothing (or will not read its replies) for
 idle_timeout_s is closed: a half-open peer never holds a task and a buffer for good.
+The blocking client the CLI uses is rmdb_runtime/client.py (light: no daemon imports).
 """
 
 from __future__ import annotations
 
 import asyncio
 import contextlib
-import json
 import logging
 import os
 import socket
@@ -33,10 +33,6 @@ Handler = Callable[[dict], Awaitable[object]]
 # A request the daemon understood but refuses; `code` goes into the reply. One class with the
 # wire checks, so a handler's field check and the parser's refusal reply alike.
 RequestError = WireError
-
-
-class NoDaemonError(RmdbError):
-    """Nobody is listening on the control socket."""
 
 
 class ControlServer:
@@ -184,53 +180,5 @@ def _is_live(path: Path) -> bool:
         return True
     except OSError:
         return False
-    finally:
-        s.close()
-
-
-def request(path: Path, cmd: str, args: dict | None = None, timeout_s: float = 10.0) -> dict:
-    """Blocking client for the CLI: one request, one reply. Raises NoDaemonError when no
-    daemon listens on `path`, RmdbError (one clear line) when one listens but fails: busy,
-    hung (no reply within `timeout_s`), hung up, or a reply that is not JSON."""
-    try:
-        line = json.dumps({"id": 1, "cmd": cmd, "args": args or {}}, allow_nan=False).encode() + b"\n"
-    except ValueError:
-        raise RmdbError(f"{cmd}: arguments must be finite numbers (NaN and Infinity are not JSON)") from None
-    s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-    s.settimeout(timeout_s)
-    try:
-        try:
-            s.connect(str(path))
-        except (FileNotFoundError, ConnectionRefusedError) as exc:
-            raise NoDaemonError(f"no rmdb daemon is running at {path} ({exc.strerror}); "
-                                f"start one with `rmdb run`") from None
-        except BlockingIOError:  # EAGAIN: the listen backlog is full
-            raise RmdbError(f"{path}: the daemon is not accepting connections (busy or hung); "
-                            f"try again, or restart it") from None
-        except TimeoutError:
-            raise RmdbError(f"{path}: the daemon did not accept the connection within {timeout_s:g} s "
-                            f"(busy or hung)") from None
-        except OSError as exc:
-            raise RmdbError(f"{path}: cannot connect to the daemon: {exc.strerror or exc}") from None
-        buf = bytearray()
-        try:
-            s.sendall(line)
-            while not buf.endswith(b"\n"):
-                chunk = s.recv(65536)
-                if not chunk:
-                    raise RmdbError(f"{path}: the daemon closed the connection without replying")
-                buf += chunk
-        except TimeoutError:
-            raise RmdbError(f"{path}: the daemon did not answer '{cmd}' within {timeout_s:g} s "
-                            f"(hung?); `rmdb status` shows whether it still ticks") from None
-        except OSError as exc:
-            raise RmdbError(f"{path}: the connection to the daemon failed: {exc.strerror or exc}") from None
-        try:
-            reply = json.loads(buf)
-        except (UnicodeDecodeError, json.JSONDecodeError):
-            raise RmdbError(f"{path}: the daemon's reply is not JSON") from None
-        if not isinstance(reply, dict):
-            raise RmdbError(f"{path}: the daemon's reply is not a JSON object")
-        return reply
     finally:
         s.close()

@@ -1,0 +1,65 @@
+"""The control socket's blocking client: one request, one reply (the protocol is in
+daemon/control.py). Light on purpose: `rmdb stop` must work when nothing but the standard
+library and this file can be imported, so it imports nothing of the daemon or numerics."""
+
+from __future__ import annotations
+
+import json
+import socket
+from pathlib import Path
+
+from .errors import RmdbError
+
+DEFAULT_SOCKET_PATH = "~/.cache/rmdb/control.sock"   # control.socket_path's default
+
+
+class NoDaemonError(RmdbError):
+    """Nobody is listening on the control socket."""
+
+
+def request(path: Path, cmd: str, args: dict | None = None, timeout_s: float = 10.0) -> dict:
+    """Blocking client for the CLI: one request, one reply. Raises NoDaemonError when no
+    daemon listens on `path`, RmdbError (one clear line) when one listens but fails: busy,
+    hung (no reply within `timeout_s`), hung up, or a reply that is not JSON."""
+    try:
+        line = json.dumps({"id": 1, "cmd": cmd, "args": args or {}}, allow_nan=False).encode() + b"\n"
+    except ValueError:
+        raise RmdbError(f"{cmd}: arguments must be finite numbers (NaN and Infinity are not JSON)") from None
+    s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    s.settimeout(timeout_s)
+    try:
+        try:
+            s.connect(str(path))
+        except (FileNotFoundError, ConnectionRefusedError) as exc:
+            raise NoDaemonError(f"no rmdb daemon is running at {path} ({exc.strerror}); "
+                                f"start one with `rmdb run`") from None
+        except BlockingIOError:  # EAGAIN: the listen backlog is full
+            raise RmdbError(f"{path}: the daemon is not accepting connections (busy or hung); "
+                            f"try again, or restart it") from None
+        except TimeoutError:
+            raise RmdbError(f"{path}: the daemon did not accept the connection within {timeout_s:g} s "
+                            f"(busy or hung)") from None
+        except OSError as exc:
+            raise RmdbError(f"{path}: cannot connect to the daemon: {exc.strerror or exc}") from None
+        buf = bytearray()
+        try:
+            s.sendall(line)
+            while not buf.endswith(b"\n"):
+                chunk = s.recv(65536)
+                if not chunk:
+                    raise RmdbError(f"{path}: the daemon closed the connection without replying")
+                buf += chunk
+        except TimeoutError:
+            raise RmdbError(f"{path}: the daemon did not answer '{cmd}' within {timeout_s:g} s "
+                            f"(hung?); `rmdb status` shows whether it still ticks") from None
+        except OSError as exc:
+            raise RmdbError(f"{path}: the connection to the daemon failed: {exc.strerror or exc}") from None
+        try:
+            reply = json.loads(buf)
+        except (UnicodeDecodeError, json.JSONDecodeError):
+            raise RmdbError(f"{path}: the daemon's reply is not JSON") from None
+        if not isinstance(reply, dict):
+            raise RmdbError(f"{path}: the daemon's reply is not a JSON object")
+        return reply
+    finally:
+        s.close()
