@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 
@@ -222,3 +224,74 @@ def plot_coverage(out_png, gesture: str = "POINT", n: int = 9, samples: int = 10
     plt.close(fig)
     return {"out": str(out_png), "gesture": gesture.upper(), "n": n, "mean_error": float(err.mean() * scale),
             "unit": unit}
+
+
+def plot_scalogram(capture: str, out_png: str) -> dict:
+    """Fig. 3.3: m_torso, m_left, m_right of a capture over time and frequency."""
+    from ..atomic import atomic_open
+    from ..motion.classify.captures import parse_capture_span
+    from ..motion.classify.features import FeatureConfig, movement_spectra
+    from ..motion.mocap.load import LoadOptions, load_capture
+
+    fmt, path, a_s, b_s = parse_capture_span(capture)
+    seq = load_capture(path, fmt, LoadOptions())
+    cfg = FeatureConfig()
+    spec = movement_spectra(seq, cfg)
+    a = 0 if a_s is None else int(a_s * seq.rate_hz)
+    b = seq.n_frames if b_s is None else int(b_s * seq.rate_hz)
+    spec = spec[a:b]
+    plt = _pyplot()
+    fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
+    f = cfg.frequencies_hz
+    t = (a + np.arange(len(spec))) / seq.rate_hz
+    for k, (ax, title) in enumerate(zip(axes, ("(a) m_torso", "(b) m_left", "(c) m_right"))):
+        ax.pcolormesh(t, f, np.log1p(spec[:, k].T / cfg.spectrum_ref), shading="auto", cmap="magma")
+        ax.set_yscale("log")
+        ax.set_ylabel("frequency [Hz]")
+        ax.set_title(title, fontsize=9, loc="left")
+    axes[-1].set_xlabel("time [s]")
+    fig.suptitle(Path(seq.source).name, fontsize=9)
+    fig.tight_layout()
+    with atomic_open(out_png, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=100)
+    plt.close(fig)
+    return {"out": out_png, "frames": int(len(spec)), "scales": int(cfg.n_scales)}
+
+
+def plot_histogram(capture: str, codebook: str | None, data: str | None, out_png: str) -> dict:
+    """Fig. 4.3: the Bag-of-motion-features histogram (level 0) of a capture span, per factor."""
+    from dataclasses import replace
+
+    from ..atomic import atomic_open
+    from ..motion.classify.bag_of_features import BagOfFeatures, cumulative_weights, pyramid_histograms
+    from ..motion.classify.captures import load_captures, parse_capture_span
+    from ..motion.classify.features import motion_features
+    from ..motion.classify.retrieval import MotionIndex, RetrievalConfig
+    from ..motion.mocap.load import LoadOptions, load_capture
+
+    fmt, path, a_s, b_s = parse_capture_span(capture)
+    seq = load_capture(path, fmt, LoadOptions())
+    feat, _ = motion_features(seq)
+    if codebook:
+        bag = BagOfFeatures.load(codebook)
+    else:
+        seqs = load_captures(data, LoadOptions())[0] if data else [seq]
+        idx = MotionIndex("bomf", replace(RetrievalConfig(), refine=False)).build(seqs)
+        bag = idx.bag_
+    a = 0 if a_s is None else int(a_s * seq.rate_hz)
+    b = seq.n_frames if b_s is None else int(b_s * seq.rate_hz)
+    h = pyramid_histograms(cumulative_weights(bag.weights(feat[a:b])), np.array([0]), np.array([b - a]), 0)[0]
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, len(bag.factors), figsize=(2.0 * len(bag.factors) + 2, 2.8), sharey=True)
+    axes = np.atleast_1d(axes)
+    for ax, fac, off in zip(axes, bag.factors, bag.offsets):
+        ax.bar(np.arange(fac.k), h[off:off + fac.k], color="tab:blue")
+        ax.set_title(fac.name, fontsize=9)
+        ax.set_xticks(np.arange(fac.k))
+    axes[0].set_ylabel("frequency (per frame)")
+    fig.suptitle(f"{Path(seq.source).name} [{a / seq.rate_hz:.1f}-{b / seq.rate_hz:.1f} s]", fontsize=9)
+    fig.tight_layout()
+    with atomic_open(out_png, "wb") as fh:
+        fig.savefig(fh, format="png", dpi=100)
+    plt.close(fig)
+    return {"out": out_png, "histogram": [float(x) for x in h], "factors": [f.name for f in bag.factors]}

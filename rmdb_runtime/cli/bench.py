@@ -1,0 +1,113 @@
+"""`rmdb bench ...`: each benchmark's options, and its JSON result printed or written."""
+
+from __future__ import annotations
+
+from .db import SHARED_DATA
+from .options import config_path
+from .output import add_json_option, emit_json
+
+
+def _drivers(args) -> dict:
+    from ..bench.drivers_bench import run
+    return run(seconds=args.seconds)
+
+
+def _transitions(args) -> dict:
+    from ..bench.transitions_bench import run
+    return run(trials=args.trials, seed=args.seed, ompl=not args.no_ompl, config_path=config_path(args))
+
+
+def _synthesis(args) -> dict:
+    from ..bench.synthesis_bench import run
+    return run(args.database)
+
+
+def _precision(args) -> dict:
+    from ..bench.precision_bench import run
+    ns = [int(x) for x in args.n.split(",")] if args.n else None
+    correction = {"on": True, "off": False, None: None}[args.correction]
+    return run(args.gesture, ns, args.samples, args.seed, config_path=config_path(args), correction=correction)
+
+
+def _soak(args) -> dict:
+    from ..bench.soak_bench import run
+    return run(hours=args.hours, seed=args.seed, config_path=config_path(args))
+
+
+def _realclock_soak(args) -> dict:
+    from ..bench.realclock_soak import run
+    return run(minutes=args.minutes, faults=not args.no_faults, seed=args.seed, keep_dir=args.keep)
+
+
+def _camera(args) -> dict:
+    from ..bench.camera_bench import run
+    return run(seconds=args.seconds, config_path=config_path(args), photo=args.photo)
+
+
+def _speech(args) -> dict:
+    from ..bench.speech_bench import run
+    return run(args.data, args.backend)
+
+
+def _rules(args) -> dict:
+    from ..bench.rules_bench import run
+    return run(n_rules=args.rules, events=args.events)
+
+
+def _executor(args) -> dict:
+    from ..bench.executor_bench import run
+    return run(seconds=args.seconds, config_path=config_path(args))
+
+
+def cmd_bench(args) -> int:
+    emit_json(args.bench(args), args.json or "-")
+    return 0
+
+
+def register(sub, common) -> None:
+    b = sub.add_parser("bench", help="benchmarks (print JSON)", parents=[common])
+    bsub = b.add_subparsers(dest="bench_cmd", required=True)
+
+    def bench(name, run, **kw):
+        p = bsub.add_parser(name, parents=[common], **kw)
+        p.set_defaults(func=cmd_bench, bench=run)
+        return p
+
+    bd = bench("drivers", _drivers)
+    bd.add_argument("--seconds", type=float, default=3.0, help="per backend")
+    bt = bench("transitions", _transitions)
+    bt.add_argument("--trials", type=int, default=100, help="random interrupts (plus the thesis sequence)")
+    bt.add_argument("--seed", type=int, default=0)
+    bt.add_argument("--no-ompl", action="store_true", help="skip the OMPL RRTConnect comparison")
+    bsy = bench("synthesis", _synthesis, help="eq. 3.10 synthesis time per gesture from the motion database")
+    bsy.add_argument("--database", help="database directory (default: database/motion)")
+    bp = bench("precision", _precision, help="thesis 4.2: synthesis error against the number of examples")
+    bp.add_argument("--gesture", default="GAZE", choices=["GAZE", "POINT"])
+    bp.add_argument("--n", help="example counts, comma-separated (GAZE: 6,8,14)")
+    bp.add_argument("--samples", type=int, default=1000)
+    bp.add_argument("--correction", choices=["on", "off"],
+                    help="POINT: only with (on) or without (off) the key-pose correction (default: both)")
+    bp.add_argument("--seed", type=int, default=0)
+    bk = bench("soak", _soak, help="simulated hours of random multi-party talk, every frame checked")
+    bk.add_argument("--hours", type=float, default=1.0, help="simulated hours")
+    bk.add_argument("--seed", type=int, default=0)
+    brs = bench("realclock-soak", _realclock_soak, help="a real daemon on serial over socat and Redis, random "
+                "commands and garbage, socat and redis killed and restarted; every frame checked")
+    brs.add_argument("--minutes", type=float, default=30.0)
+    brs.add_argument("--no-faults", action="store_true", help="the same load without killing socat or redis")
+    brs.add_argument("--seed", type=int, default=0)
+    brs.add_argument("--keep", metavar="DIR", help="keep the run's files (config, logs, interactions) here")
+    bc = bench("camera", _camera, help="speaker detection fps with executor lateness")
+    bc.add_argument("--seconds", type=float, default=10.0)
+    bc.add_argument("--photo", help="face photo the test video is made from (default: the shared astronaut)")
+    bs = bench("speech", _speech, help="word error rate on clips with transcripts")
+    bs.add_argument("--data", default=str(SHARED_DATA / "speech"),
+                    help="directory of clips with transcripts (default: ../shared/data/speech)")
+    bs.add_argument("--backend", default="pocketsphinx", choices=["vosk", "pocketsphinx"])
+    br = bench("rules", _rules)
+    br.add_argument("--rules", type=int, default=200, help="synthetic rule count")
+    br.add_argument("--events", type=int, default=2000)
+    be = bench("executor", _executor)
+    be.add_argument("--seconds", type=float, default=10.0)
+    for p in bsub.choices.values():
+        add_json_option(p)

@@ -1,0 +1,325 @@
+"""`rmdb db evaluate|query|build|info|retarget|codebook`: the motion database and the
+classification pipeline from the command line. The numerics stay in motion/ and
+motiondb/; this file parses options, calls them and prints."""
+
+from __future__ import annotations
+
+import os
+import re
+import sys
+import time
+from pathlib import Path
+
+from ..errors import RmdbError
+from .options import load_config
+from .output import add_json_option, emit_json
+
+REPO = Path(__file__).resolve().parents[2]
+SHARED_DATA = Path(os.environ.get("RMDB_SHARED_DATA", REPO.parent / "shared" / "data"))
+BUILD_SPEC = REPO / "database" / "build.yaml"
+QUERY_METHODS = ("bomf", "matchweb-p", "matchweb-f", "bof-p")   # retrieval.METHODS (a test keeps them equal)
+
+_PERSON_RANGE = re.compile(r"^p(\d+)-p?(\d+)$", re.IGNORECASE)
+
+
+def parse_persons(text: str | None) -> list[str] | None:
+    """'p01,p03-p05' -> ['p01', 'p03', 'p04', 'p05']."""
+    if not text:
+        return None
+    out = []
+    for part in text.split(","):
+        part = part.strip()
+        m = _PERSON_RANGE.match(part)
+        if m:
+            a, b = int(m.group(1)), int(m.group(2))
+            width = len(m.group(1))
+            out.extend(f"p{k:0{width}d}" for k in range(a, b + 1))
+        elif re.fullmatch(r"p\d+", part, re.IGNORECASE):
+            out.append(part.lower())
+        else:
+            raise RmdbError(f"--persons: {part!r} is not a person id like p01 or a range like p03-p05")
+    return out
+
+
+def parse_methods(text: str | None) -> list[str]:
+    from ..motion.classify.retrieval import METHODS
+
+    if not text or text == "all":
+        return list(METHODS)
+    methods = [m.strip() for m in text.split(",")]
+    bad = [m for m in methods if m not in METHODS]
+    if bad:
+        raise RmdbError(f"--method: unknown {bad}; one of {', '.join(METHODS)} (comma-separated) or all")
+    return methods
+
+
+# ---- the pipeline's three entry points -----------------------------------------------------------
+def evaluate_retrieval(data: str, persons: str | None, method: str | None, per_gesture: int, seed: int,
+                       refine: bool = True, k_m: int | None = None, k_a: int | None = None,
+                       levels: int | None = None, expand: int | None = None,
+                       protocol: str = "leave-one-person-out") -> dict:
+    from dataclasses import replace
+
+    from ..motion.classify.evaluation import evaluate, load_msrc12
+    from ..motion.classify.retrieval import RetrievalConfig
+    from ..motion.mocap.load import parse_source
+    from ..progress import Progress
+
+    fmt, directory = parse_source(data)
+    if fmt != "msrc12":
+        raise RmdbError(f"--data: evaluation needs tagged recordings, msrc12:DIR (got {fmt}:)")
+    t0 = time.perf_counter()
+    recs, skipped = load_msrc12(directory, parse_persons(persons), progress=Progress("load"))
+    load_s = time.perf_counter() - t0
+    if protocol == "leave-one-person-out" and len({r.person for r in recs}) < 2:
+        raise RmdbError(f"{directory}: leave-one-person-out needs recordings of two or more persons")
+    cfg = replace(RetrievalConfig(), seed=seed, refine=refine)
+    for key, value in (("k_m", k_m), ("k_a", k_a), ("levels", levels), ("expand", expand)):
+        if value is not None:
+            if value < (0 if key in ("levels", "expand") else 1):
+                raise RmdbError(f"--{key.replace('_', '-')}: {value} is out of range")
+            cfg = replace(cfg, **{key: value})
+    result = evaluate(recs, parse_methods(method), per_gesture, seed, cfg, progress_factory=Progress,
+                      protocol=protocol)
+    result["load_s"] = load_s
+    result["skipped"] = [{"file": f, "reason": r} for f, r in skipped]
+    result["data"] = str(directory)
+    result["config"] = {"k_m": cfg.k_m, "k_a": cfg.k_a, "k_p": cfg.k_p, "levels": cfg.levels,
+                        "window_s": list(cfg.window_s), "shift_s": cfg.shift_s, "refine": cfg.refine,
+                        "expand": cfg.expand}
+    return result
+
+
+def query_spans(data: str, query: str, top: int, method: str, refine: bool = True, expand: int = 0) -> dict:
+    from dataclasses import replace
+
+    from ..motion.classify.captures import load_captures, parse_capture_span
+    from ..motion.classify.retrieval import MotionIndex, RetrievalConfig
+    from ..motion.mocap.load import LoadOptions, load_capture
+    from ..progress import Progress
+
+    opts = LoadOptions()
+    seqs, labels, tags, skipped = load_captures(data, opts)
+    if not seqs:
+        raise RmdbError(f"--data {data}: no readable capture")
+    if method in ("matchweb-p", "bof-p"):
+        skeletons = {s.skeleton for s in seqs}
+        fmt, qpath, a_s, b_s = parse_capture_span(query)
+        qseq = load_capture(qpath, fmt, opts)
+        if {qseq.skeleton} != skeletons:
+            raise RmdbError(f"method {method} compares marker positions and needs one skeleton; "
+                            f"data has {sorted(skeletons)}, query {qseq.skeleton} (use bomf or matchweb-f)")
+    if expand < 0:
+        raise RmdbError(f"--expand: {expand} is out of range")
+    idx = MotionIndex(method, replace(RetrievalConfig(), refine=refine, expand=expand))
+    t0 = time.perf_counter()
+    idx.build(seqs, Progress(f"build {method}"))
+    build_s = time.perf_counter() - t0
+    fmt, qpath, a_s, b_s = parse_capture_span(query)
+    qseq = load_capture(qpath, fmt, opts)
+    a = 0 if a_s is None else int(round(a_s * qseq.rate_hz))
+    b = qseq.n_frames if b_s is None else min(qseq.n_frames, int(round(b_s * qseq.rate_hz)))
+    if b - a < 2:
+        raise RmdbError(f"--query {query}: the span holds fewer than two frames")
+    t1 = time.perf_counter()
+    qfeat = idx.query_features(qseq, a, b)
+    spans = idx.query(qfeat, top=top)
+    query_ms = 1e3 * (time.perf_counter() - t1)
+    rate = seqs[0].rate_hz
+    rows = []
+    for s in spans:
+        row = {"file": seqs[s.recording].source, "start_s": s.start / rate, "end_s": s.stop / rate,
+               "score": s.score}
+        if labels[s.recording] is not None:
+            row["gesture"] = labels[s.recording]
+            row["contains_action_point"] = any(s.start <= t < s.stop for t in tags[s.recording])
+        rows.append(row)
+    return {"method": method, "query": {"file": str(qpath), "skeleton": qseq.skeleton,
+                                        "start_s": a / qseq.rate_hz, "end_s": b / qseq.rate_hz},
+            "data": data, "recordings": len(seqs), "frames": idx.n_frames_, "build_s": build_s,
+            "query_ms": query_ms, "spans": rows, "skipped": [{"file": f, "reason": r} for f, r in skipped]}
+
+
+def fit_codebook(data: str, out: str, method: str = "bomf") -> dict:
+    from dataclasses import replace
+
+    from ..motion.classify.captures import load_captures
+    from ..motion.classify.retrieval import MotionIndex, RetrievalConfig
+    from ..motion.mocap.load import LoadOptions
+    from ..progress import Progress
+
+    if method not in ("bomf", "bof-p"):
+        raise RmdbError("--method: codebooks exist for bomf and bof-p")
+    seqs, *_ = load_captures(data, LoadOptions())
+    idx = MotionIndex(method, replace(RetrievalConfig(), refine=False)).build(seqs, Progress("fit"))
+    idx.bag_.save(out)
+    return {"out": out, "method": method, "frames": idx.n_frames_,
+            "factors": [{"name": f.name, "k": f.k} for f in idx.bag_.factors]}
+
+
+# ---- commands ----------------------------------------------------------------------------------
+def _print_skipped(result: dict) -> None:
+    for item in result.get("skipped", []):
+        print(f"skipped {item['file']}: {item['reason']}", file=sys.stderr)
+
+
+def cmd_evaluate(args) -> int:
+    result = evaluate_retrieval(args.data, args.persons, args.method, args.queries_per_gesture,
+                                args.seed, refine=not args.no_refine, k_m=args.k_m, k_a=args.k_a,
+                                levels=args.levels, expand=args.expand, protocol=args.protocol)
+    for m, v in result["methods"].items():
+        print(f"{m:11s} mAP {v['mean_average_precision']:.3f}  recall@0FP {v['mean_recall_at_0fp']:.3f} "
+              f"(min {v['min_recall_at_0fp']:.3f})  in top {v['top_n']} {v['mean_found_in_top']:.3f}  "
+              f"build {v['build_s']:.1f} s "
+              f"({v['build_frames_per_s']:.0f} frames/s)  query p50 {v['query_ms']['p50']:.1f} ms",
+              file=sys.stderr)
+    _print_skipped(result)
+    emit_json(result, args.json or "-")
+    return 0
+
+
+def cmd_query(args) -> int:
+    result = query_spans(args.data, args.query, args.top, args.method, refine=not args.no_refine,
+                         expand=args.expand)
+    _print_skipped(result)
+    emit_json(result, args.json or "-")
+    return 0
+
+
+def cmd_codebook(args) -> int:
+    result = fit_codebook(args.data, args.out, args.method)
+    _print_skipped(result)
+    emit_json(result, args.json or "-")
+    return 0
+
+
+def cmd_info(args) -> int:
+    from ..motiondb import store
+    from ..robot import load_description
+
+    result = store.info(args.directory, load_description(load_config(args).robot_description))
+    for name, why in result["rejected"].items():
+        print(f"rejected {name}: {why}", file=sys.stderr)
+    if args.json:
+        emit_json(result, args.json)
+        return 0
+    for name, g in result["gestures"].items():
+        ranges = ", ".join(f"{k} [{a:.2f}, {b:.2f}]" for k, (a, b) in g["parameters"].items())
+        print(f"{name:<16} {g['examples']:3d} examples, {g['frames']:4d} frames, key {g['key_frame']:3d}"
+              f"  {g['origin']:<9} {ranges}")
+    return 0
+
+
+def cmd_build(args) -> int:
+    from ..motiondb import build
+    from ..motiondb.build_spec import load_build_spec
+    from ..motiondb.library import GestureLibrary
+    from ..robot import load_description
+
+    cfg = load_config(args)
+    robot = load_description(cfg.robot_description)
+    lib = GestureLibrary(robot, cfg.gestures_directory, cfg.executor.rate_hz)
+    spec = load_build_spec(args.build_spec, args.data)
+    result = build.build(args.out, spec, robot, lib, progress=lambda m: print(m, file=sys.stderr))
+    emit_json(result, args.json or "-")
+    return 0
+
+
+def cmd_retarget(args) -> int:
+    import numpy as np
+
+    from ..atomic import atomic_open
+    from ..experiments.plots import robot_gif
+    from ..motion.mocap.load import LoadOptions, load_capture, parse_source
+    from ..motion.mocap.skeleton_map import load_skeleton_map
+    from ..motion.retarget import retarget
+    from ..robot import load_description
+
+    cfg = load_config(args)
+    robot = load_description(cfg.robot_description)
+    fmt, path = parse_source(args.capture)
+    seq = load_capture(path, "kinect" if fmt == "msrc12" else fmt, LoadOptions(skeleton=args.skeleton))
+    mapping = load_skeleton_map(args.skeleton or seq.skeleton)
+    if not mapping.retarget:
+        raise RmdbError(f"{mapping.path}: the skeleton mapping has no 'retarget' section")
+    out = retarget(seq, robot, mapping.retarget)
+    result = {"capture": str(path), "skeleton": mapping.name, "frames": int(len(out.q)),
+              "rate_hz": out.rate_hz, "mean_error_m": out.mean_error_m,
+              "max_error_m": float(np.nanmax(out.error_m))}
+    if args.out:
+        with atomic_open(args.out, "wb") as fh:
+            np.savez(fh, q=out.q, error_m=out.error_m, rate_hz=np.array(out.rate_hz),
+                     channels=np.array(robot.channel_names))
+        result["out"] = args.out
+    if args.gif:
+        robot_gif(Path(args.gif), robot, np.arange(len(out.q)) / out.rate_hz, out.q)
+        result["gif"] = args.gif
+    emit_json(result, args.json or "-")
+    return 0
+
+
+# ---- parsers -----------------------------------------------------------------------------------
+def register(sub, common, common_without_config) -> None:
+    db = sub.add_parser("db", help="motion database: classification, retrieval, evaluation", parents=[common])
+    dbsub = db.add_subparsers(dest="db_cmd", required=True)
+
+    de = dbsub.add_parser("evaluate", help="leave-one-person-out retrieval on MSRC-12 (Table 4.1)",
+                          parents=[common])
+    de.add_argument("--data", required=True, help="msrc12:DIR")
+    de.add_argument("--persons", help="e.g. p01,p03-p05 (default: all)")
+    de.add_argument("--method", help="bomf, matchweb-p, matchweb-f, bof-p, comma-separated (default: all)")
+    de.add_argument("--queries-per-gesture", type=int, default=10)
+    de.add_argument("--protocol", choices=("leave-one-person-out", "within-person"), default="leave-one-person-out",
+                    help="search other persons' recordings (the default) or the query person's own")
+    de.add_argument("--seed", type=int, default=0)
+    de.add_argument("--no-refine", action="store_true", help="skip bomf's DP refinement")
+    de.add_argument("--k-m", type=int, help="clusters per movement factor (default 4, thesis 4.1.1)")
+    de.add_argument("--k-a", type=int, help="clusters per appearance factor (default 6)")
+    de.add_argument("--levels", type=int, help="temporal pyramid levels L (default 2)")
+    de.add_argument("--expand", type=int, help="bomf: re-rank with the K best spans as extra queries (default 0)")
+    add_json_option(de)
+    de.set_defaults(func=cmd_evaluate)
+
+    dq = dbsub.add_parser("query", help="ranked similar spans for one query span", parents=[common])
+    dq.add_argument("--data", required=True, help="FORMAT:DIR or FORMAT:FILE (bvh, c3d, kinect, msrc12)")
+    dq.add_argument("--query", required=True, help="FORMAT:FILE[@start_s-end_s]")
+    dq.add_argument("--top", type=int, default=10)
+    dq.add_argument("--method", default="bomf", choices=list(QUERY_METHODS))
+    dq.add_argument("--no-refine", action="store_true")
+    dq.add_argument("--expand", type=int, default=0, help="bomf: re-rank with the K best spans as extra queries")
+    add_json_option(dq)
+    dq.set_defaults(func=cmd_query)
+
+    # `db build --config` is the build specification, so the runtime config goes before `db`
+    dbb = dbsub.add_parser("build", help="the motion database from captures and authored keyframes",
+                           parents=[common_without_config])
+    dbb.add_argument("--out", required=True)
+    dbb.add_argument("--data", default=str(SHARED_DATA),
+                     help="the root the build specification's capture paths are relative to "
+                          "(default: ../shared/data)")
+    dbb.add_argument("--config", dest="build_spec", default=str(BUILD_SPEC),
+                     help="build specification: captures, captured gestures, references "
+                          "(default: database/build.yaml)")
+    add_json_option(dbb)
+    dbb.set_defaults(func=cmd_build)
+
+    dbi = dbsub.add_parser("info", help="gestures, example counts, parameter ranges, sources", parents=[common])
+    dbi.add_argument("directory", nargs="?", default="database/motion")
+    add_json_option(dbi)
+    dbi.set_defaults(func=cmd_info)
+
+    dr = dbsub.add_parser("retarget", help="a capture onto the robot's joints (IK, arm length normalised)",
+                          parents=[common])
+    dr.add_argument("capture", help="FORMAT:FILE or a .bvh/.csv/.c3d path")
+    dr.add_argument("--skeleton", help="skeleton mapping name or file (default: guessed)")
+    dr.add_argument("--out", help="joint trajectory as npz (q, error_m, rate_hz, channels)")
+    dr.add_argument("--gif", help="the robot model performing it")
+    add_json_option(dr)
+    dr.set_defaults(func=cmd_retarget)
+
+    dc = dbsub.add_parser("codebook", help="fit and save the k-means codebooks (npz)", parents=[common])
+    dc.add_argument("--data", required=True, help="FORMAT:DIR")
+    dc.add_argument("--method", default="bomf", choices=["bomf", "bof-p"])
+    dc.add_argument("--out", required=True)
+    add_json_option(dc)
+    dc.set_defaults(func=cmd_codebook)
