@@ -11,6 +11,7 @@ and read back through OpenCV's VideoCapture as a camera file source would be.
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import tempfile
 import time
 from pathlib import Path
@@ -46,8 +47,7 @@ async def _measure(seconds: float, config_path, photo: Path) -> dict:
 
     tmp = Path(tempfile.mkdtemp(prefix="rmdb-camera-"))
     video = make_video(photo, tmp / "astronaut.avi")
-    cam_cfg = cfg.camera
-    cam_cfg.source = str(video)
+    cam_cfg = dataclasses.replace(cfg.camera, source=str(video))
     from ..sensors.camera import CameraWatcher
 
     on_flag = {"on": False}
