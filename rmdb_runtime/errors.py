@@ -21,6 +21,11 @@ class GestureError(RmdbError):
     """A gesture is unknown or was given bad parameters."""
 
 
+class HoldError(GestureError):
+    """Motion refused: the executor holds after an operator stop (or a driver fault) until
+    an operator resumes it; rules cannot lift such a hold."""
+
+
 class DriverFaultError(GestureError):
     """Motion refused: the driver is faulted and the executor holds until it reconnects."""
 

@@ -31,7 +31,7 @@ import numpy as np
 from drivers.stall_guard import StallGuard
 
 from .clock import Clock
-from .errors import DriverFaultError, GestureError
+from .errors import DriverFaultError, GestureError, HoldError
 from .motion.blend import (decaying_extrapolation, min_jerk, min_jerk_duration,
                            min_jerk_path, motion_graph_alpha, motion_graph_blend)
 from .motion.trajectory import Trajectory
@@ -248,6 +248,7 @@ class Executor:
         self.tick_index = 0
         self.holding = False
         self.hold_reason: str | None = None
+        self.hold_sticky = False  # only an operator's play(resume=True) or resume() lifts it
         self._base_from = self.neutral.copy()
         self._base_path: np.ndarray | None = None  # frames easing the base pose
         self._base_k = 0
@@ -291,8 +292,11 @@ class Executor:
         return layers
 
     # ---- public API --------------------------------------------------------------------------
-    def play(self, trajectory: Trajectory, layer: str = "gesture") -> PlayHandle:
-        """Start `trajectory` on `layer` at the next tick, interrupting what plays there."""
+    def play(self, trajectory: Trajectory, layer: str = "gesture", resume: bool = False) -> PlayHandle:
+        """Start `trajectory` on `layer` at the next tick, interrupting what plays there.
+
+        During a sticky hold (an operator stop, a driver fault) only an operator's request
+        (`resume=True`) plays; anything else (rules, gaze tracking) gets HoldError."""
         if layer not in self.layers:
             raise GestureError(f"unknown layer {layer!r}; layers are {list(self.layers)}")
         lay = self.layers[layer]
@@ -302,6 +306,9 @@ class Executor:
         if self.driver.state == "fault":
             raise DriverFaultError(f"driver fault ({self.driver.health().last_error}): holding; "
                                    f"{trajectory.name} refused until the driver reconnects")
+        if self.holding and self.hold_sticky and not resume:
+            raise HoldError(f"holding ({self.hold_reason}): {trajectory.name} refused until an "
+                            f"operator resumes (rmdb resume, or rmdb gesture)")
         traj = trajectory.resampled(self.config.rate_hz)
         handle = PlayHandle(self, traj, layer)
         if self.holding:
@@ -324,8 +331,9 @@ class Executor:
                 lay.pending.handle._finish(outcome)
             lay.track, lay.releases, lay.queue, lay.pending = None, [], [], None
 
-    def stop(self, reason: str = "stop command") -> None:
-        """Immediate safe hold at the current commanded pose; always accepted."""
+    def stop(self, reason: str = "stop command", sticky: bool = True) -> None:
+        """Immediate safe hold at the current commanded pose; always accepted. A sticky hold
+        (the default: operator stops, driver faults) lasts until an operator resumes."""
         self._clear_layers("stopped")
         if self._base_done is not None and not self._base_done.done():
             self._base_done.set_result("stopped")
@@ -333,16 +341,28 @@ class Executor:
         self._base_from = self.position.copy()
         self.velocity[:] = 0.0
         self.holding, self.hold_reason = True, reason
+        self.hold_sticky = sticky or self.hold_sticky  # a later planner hold keeps it sticky
         log.warning("safe hold: %s", reason)
         try:
             self.driver.safe_stop(self.position)
         except Exception as exc:  # noqa: BLE001 - a stop must never raise
             log.error("driver safe_stop failed: %s", exc)
 
+    def resume(self) -> bool:
+        """An operator lifts the hold: the base pose eases from where the robot holds back to
+        neutral. False when not holding; DriverFaultError while the driver is faulted."""
+        if self.driver.state == "fault":
+            raise DriverFaultError(f"driver fault ({self.driver.health().last_error}): holding "
+                                   "until the driver reconnects")
+        if not self.holding:
+            return False
+        self._resume()
+        return True
+
     async def ease_to_neutral(self, min_duration_s: float | None = None) -> str:
         """Let go of every layer and ease the whole robot to its neutral pose (min-jerk)."""
         self._clear_layers("cancelled")
-        self.holding, self.hold_reason = False, None
+        self.holding, self.hold_reason, self.hold_sticky = False, None, False
         dur = min_jerk_duration(self.position, self.neutral, self.robot.velocity_limit,
                                 self.config.shutdown_ease_s if min_duration_s is None else min_duration_s)
         done = self._ease_base(self.position, self.neutral, dur)
@@ -360,6 +380,7 @@ class Executor:
         s = self.stats.summary()
         s.update({
             "rate_hz": self.config.rate_hz, "holding": self.holding, "hold_reason": self.hold_reason,
+            "hold_sticky": self.hold_sticky,
             "faulted": self.driver.state == "fault", "reconnections": self.reconnections,
             "stall_guard": self.guard.status() if self.guard is not None else None,
             "interruptible": self.config.interruptible,
@@ -530,7 +551,7 @@ class Executor:
             handle._finish("failed")
             log.error("no collision-free transition to %s found in %.0f ms; holding",
                       traj.name, plan.planning_s * 1e3)
-            self.stop(f"no collision-free transition to {traj.name}")
+            self.stop(f"no collision-free transition to {traj.name}", sticky=False)
             return
         frames = np.vstack([plan.frames, b[plan.key_frame:]]) if plan.key_frame < b.shape[0] \
             else plan.frames
@@ -554,7 +575,7 @@ class Executor:
             except Exception as exc:  # noqa: BLE001 - a planner bug must end in a hold
                 log.exception("transition planner failed")
                 pend.handle._finish("failed")
-                self.stop(f"transition planner error: {exc}")
+                self.stop(f"transition planner error: {exc}", sticky=False)
                 return
             self.stats.request_to_start_ticks.append(self.tick_index - pend.handle._request_tick)
             self._install(lay, pend.handle, pend.traj, pend.channels, pend.b_frames, plan)
@@ -708,7 +729,7 @@ class Executor:
 
     def _resume(self) -> None:
         """Leave a safe hold: the base pose eases from where the robot holds back to neutral."""
-        self.holding, self.hold_reason = False, None
+        self.holding, self.hold_reason, self.hold_sticky = False, None, False
         dur = min_jerk_duration(self.position, self.neutral, self.robot.velocity_limit,
                                 self.config.handback_s)
         self._ease_base(self.position.copy(), self.neutral, dur)
@@ -767,6 +788,6 @@ class Executor:
         self.velocity[:] = 0.0
         self._base_from = self.position.copy()
         self.reconnections += 1
-        self.hold_reason = "driver fault cleared (reconnected): holding until the next gesture"
+        self.hold_reason = "driver fault cleared (reconnected): holding until an operator resumes"
         log.warning("driver reconnected; holding at the robot's %s state",
                     "measured" if measured is not None else "last commanded")

@@ -18,7 +18,8 @@ import time
 from dataclasses import dataclass
 
 from .bounded import BoundedWorker, BudgetExceeded
-from .rules import FALLBACK_SENTENCE, Choice, Context, Rule, fallback_choice, rule_name
+from .rules import (FALLBACK_SENTENCE, Choice, Context, Rule, checked_interaction, fallback_choice,
+                    rule_name)
 
 log = logging.getLogger("rmdb.rules")
 
@@ -92,7 +93,7 @@ def _evaluate(rnd: _Round, attempt: int, rule_budget_s: float) -> None:
     t0 = perf()
     err, interaction = None, None
     try:
-        interaction = best.interaction(ctx)
+        interaction = checked_interaction(best.interaction(ctx))
     except Exception as exc:  # noqa: BLE001
         err = exc
     took_s = perf() - t0

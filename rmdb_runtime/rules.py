@@ -213,6 +213,20 @@ class Context:
         self.writes[key] = None
 
 
+def checked_interaction(value) -> Interaction:
+    """What a rule's interaction() returned, checked: an Interaction of Gestures, a text and
+    an Emotion (anything else is the rule's error, reported and answered by the fallback)."""
+    if not isinstance(value, Interaction):
+        raise TypeError(f"interaction() returned {type(value).__name__}, not an Interaction")
+    if not isinstance(value.gestures, (list, tuple)) or \
+            not all(isinstance(g, Gesture) and isinstance(g.params, dict) for g in value.gestures):
+        raise TypeError("interaction(): gestures must be a list of gesture(...) values")
+    if not isinstance(value.sentence, str):
+        raise TypeError(f"interaction(): sentence must be text, got {type(value.sentence).__name__}")
+    Emotion(value.emotion)  # ValueError names a bad emotion
+    return value
+
+
 class Rule:
     """Base class of episode rules. Override precondition, interaction, posteffect."""
 
@@ -416,7 +430,7 @@ def select(rules: list[Rule], ctx: Context, fallback: str = FALLBACK_SENTENCE,
             best, best_key = rule, key
     if best is not None:
         try:
-            return Choice(best, best_key[0], best.interaction(ctx), scores)
+            return Choice(best, best_key[0], checked_interaction(best.interaction(ctx)), scores)
         except Exception as exc:  # noqa: BLE001
             if on_error:
                 on_error(best, exc)

@@ -27,7 +27,7 @@ from .config import Config
 from . import wire
 from .control import ControlServer, RequestError
 from .dialogue import make_speech
-from .errors import DriverFaultError
+from .errors import DriverFaultError, GestureError
 from .executor import Executor
 from .gesture_library import library_from_config
 from .interaction_log import InteractionLog
@@ -106,6 +106,7 @@ class Runtime:
         self.camera = None
         self.events: asyncio.Queue = asyncio.Queue(maxsize=EVENT_QUEUE_MAX)
         self.events_refused = 0
+        self.event_failures = 0  # events whose handling raised (answered with the error)
         self.last_event_s = self.clock.now()
         self.restarts: dict[str, int] = {}
         self.control = ControlServer(config.control.socket_path, {
@@ -114,6 +115,7 @@ class Runtime:
             "gesture": self._gesture,
             "gestures": self._gestures,
             "stop": self._stop,
+            "resume": self._resume,
             "shutdown": self._shutdown_cmd,
             "hear": self._hear,
             "person": self._person,
@@ -267,8 +269,8 @@ class Runtime:
                               params={"speaker": sid, "phi": g.gaze_yaw, "theta": g.gaze_pitch})
             try:
                 self.executor.play(traj, "gaze")
-            except DriverFaultError:
-                continue  # holding until the driver reconnects; follow the speaker after that
+            except GestureError:
+                continue  # a hold (fault, operator stop): follow the speaker once it is lifted
             last_id, last_angles = sid, angles
 
     async def _speech_loop(self) -> None:
@@ -337,14 +339,22 @@ class Runtime:
             await self.clock.run_blocking(self.ruleset.poll, worker=self.rule_reloader)
 
     async def _select_loop(self) -> None:
+        """One event at a time. An event whose handling fails is logged and answered with
+        the error; the loop goes on with the next (a bad event must not cost the others)."""
         while True:
             event, reply = await self.events.get()
             try:
                 record = await self.selector.handle(event)
-            except BaseException as exc:
+            except asyncio.CancelledError:
                 if reply is not None and not reply.done():
-                    reply.set_exception(exc if isinstance(exc, Exception) else RuntimeError("cancelled"))
+                    reply.set_exception(RuntimeError("the daemon is shutting down"))
                 raise
+            except Exception as exc:  # noqa: BLE001 - counted, logged, answered
+                self.event_failures += 1
+                log.exception("%s event failed", event.kind)
+                if reply is not None and not reply.done():
+                    reply.set_exception(exc)
+                continue
             if reply is not None and not reply.done():
                 reply.set_result(record)
 
@@ -408,7 +418,8 @@ class Runtime:
                       "overruns": self.rule_guard.overruns,
                       "disabled": self.rule_guard.status()["disabled"]},
             "restarts": dict(self.restarts),
-            "events": {"waiting": self.events.qsize(), "refused": self.events_refused},
+            "events": {"waiting": self.events.qsize(), "refused": self.events_refused,
+                       "failed": self.event_failures},
             "watchdog": {"systemd": self.notifier.enabled, "tick_stalls": self.tick_stalls},
             "pid": os.getpid(),
             "uptime_s": time.monotonic() - self.started_s,
@@ -445,7 +456,7 @@ class Runtime:
             # synthesis off the loop: the executor keeps ticking meanwhile
             traj = await self.clock.run_blocking(self.library.synthesize, name, params)
             previous = self.executor.current()["layers"].get(layer)
-            handle = self.executor.play(traj, layer)
+            handle = self.executor.play(traj, layer, resume=True)  # an operator's request
         except DriverFaultError as exc:
             raise RequestError("driver_fault", str(exc)) from None
         result = {"gesture": traj.name, "layer": layer, "params": traj.params,
@@ -534,6 +545,13 @@ class Runtime:
     async def _stop(self, args: dict) -> dict:
         self.executor.stop("stop command")
         return {"holding": True}
+
+    async def _resume(self, args: dict) -> dict:
+        try:
+            resumed = self.executor.resume()
+        except DriverFaultError as exc:
+            raise RequestError("driver_fault", str(exc)) from None
+        return {"resumed": resumed}
 
     async def _shutdown_cmd(self, args: dict) -> dict:
         self._signals = max(self._signals, 1)

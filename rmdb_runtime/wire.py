@@ -59,6 +59,17 @@ def _parse_float(text: str) -> float:
     return x
 
 
+def _unique_keys(pairs: list[tuple[str, object]]) -> dict:
+    """An object's members, refusing a key given twice ({"cmd": "ping", "cmd": "stop"} would
+    otherwise run whichever came last)."""
+    out: dict = {}
+    for key, value in pairs:
+        if key in out:
+            raise _bad_json(f"key {key!r} appears twice in one object")
+        out[key] = value
+    return out
+
+
 def nesting_depth(line: bytes) -> int:
     """Deepest [ / { nesting of a JSON text, brackets inside strings skipped (stops counting
     once past MAX_DEPTH). One linear scan of the special bytes: no recursion, no backtracking."""
@@ -91,7 +102,7 @@ def parse_request_line(line: bytes):
         raise _bad_json(f"nested deeper than {MAX_DEPTH} levels")
     try:
         return json.loads(text, parse_constant=_parse_constant, parse_int=_parse_int,
-                          parse_float=_parse_float)
+                          parse_float=_parse_float, object_pairs_hook=_unique_keys)
     except json.JSONDecodeError as exc:
         raise _bad_json(f"not a JSON line: {exc}") from None
     except RecursionError:  # the depth check makes this unreachable; belt and braces

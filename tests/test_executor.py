@@ -2,11 +2,13 @@ import asyncio
 import time
 
 import numpy as np
+import pytest
 from hypothesis import given, settings, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from drivers import make_driver
 from rmdb_runtime.clock import VirtualClock
+from rmdb_runtime.errors import HoldError
 from rmdb_runtime.executor import Executor, ExecutorConfig
 from rmdb_runtime.gesture_library import GestureLibrary
 from rmdb_runtime.motion.trajectory import Trajectory
@@ -198,7 +200,7 @@ def test_gesture_layer_overrides_gaze_on_the_neck_and_gives_it_back(robot):
     run(main())
 
 
-def test_stop_holds_immediately_and_a_new_gesture_resumes(robot):
+def test_stop_holds_immediately_and_an_operators_gesture_resumes(robot):
     lib = library(robot)
 
     async def main():
@@ -211,7 +213,10 @@ def test_stop_holds_immediately_and_a_new_gesture_resumes(robot):
         for _ in range(10):
             assert np.array_equal(ex.tick(), held)
         assert h.outcome == "stopped" and ex.holding and driver.holding is False
-        h2 = ex.play(lib.synthesize("YES"))
+        with pytest.raises(HoldError, match="refused until an operator resumes"):
+            ex.play(lib.synthesize("NO"))              # a rule's gesture cannot lift the hold
+        assert ex.holding and np.array_equal(ex.tick(), held)
+        h2 = ex.play(lib.synthesize("YES"), resume=True)
         assert not ex.holding
         for _ in range(h2.trajectory.n_frames + 40):
             ex.tick()

@@ -7,7 +7,7 @@ import time
 
 from rmdb_runtime.clock import VirtualClock
 from rmdb_runtime.rule_budget import RuleGuard
-from rmdb_runtime.rules import Context, RuleSet, Snapshot
+from rmdb_runtime.rules import FALLBACK_SENTENCE, Context, RuleSet, Snapshot
 
 from conftest import REPO, start_runtime as _start, stop_runtime as _stop, write_config
 
@@ -246,3 +246,34 @@ def test_virtual_time_stands_still_while_a_round_runs_over_budget(tmp_path):
     before, (after_round, woke_during), woke = asyncio.run(main())
     assert after_round == before and woke_during == []  # deterministic: no simulated time passed
     assert woke == [0.001]
+
+
+def test_an_interaction_of_the_wrong_type_is_the_rules_error_and_the_fallback_answers(tmp_path):
+    from rmdb_runtime.rules import FALLBACK_SENTENCE, Context, Rule, Snapshot, select
+
+    class Wrong(Rule):
+        def precondition(self, ctx):
+            return 1000
+
+        def interaction(self, ctx):
+            return 42
+
+    errors = []
+    ctx = Context("utterance", {"x": 1.0}, "x", None, (), 0.0, Snapshot({}))
+    choice = select([Wrong()], ctx, on_error=lambda rule, exc: errors.append(str(exc)))
+    assert choice.rule is None and choice.interaction.sentence == FALLBACK_SENTENCE
+    assert errors == ["interaction() returned int, not an Interaction"]
+
+
+def test_the_daemons_guarded_round_answers_a_wrong_type_interaction_with_the_fallback(tmp_path):
+    (tmp_path / "wrong.py").write_text(
+        "from rmdb_runtime.rules import Rule\n"
+        "class Wrong(Rule):\n"
+        "    def precondition(self, ctx):\n"
+        "        return 1000\n"
+        "    def interaction(self, ctx):\n"
+        "        return 42\n")
+    rs = RuleSet(tmp_path)
+    guard = RuleGuard(budget_s=0.5, rule_budget_s=0.5)
+    choice = _round(guard, rs)
+    assert choice.rule is None and choice.interaction.sentence == FALLBACK_SENTENCE

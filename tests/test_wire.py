@@ -28,6 +28,8 @@ from conftest import rmdb, write_config
     (b'{"a": ' * 1100 + b"1" + b"}" * 1100, "nested deeper than 32 levels"),
     (b"\xff\xfe", "not UTF-8"),
     (b"{nope", "not a JSON line"),
+    (b'{"cmd": "ping", "cmd": "stop"}', "key 'cmd' appears twice"),
+    (b'{"cmd": "gesture", "args": {"name": "YES", "name": "BOW"}}', "key 'name' appears twice"),
 ])
 def test_non_strict_json_is_refused_as_bad_json(line, message):
     with pytest.raises(WireError, match=message) as exc:
