@@ -112,6 +112,12 @@ def cmd_stop(args) -> int:
     return 0
 
 
+def cmd_resume(args) -> int:
+    resumed = call(args, "resume")["resumed"]
+    print("resumed" if resumed else "not holding")
+    return 0
+
+
 def cmd_status(args) -> int:
     st = call(args, "status")
     if args.json:
@@ -171,8 +177,11 @@ def register(sub, common) -> None:
     sy.add_argument("--emotion", default="NORMAL", type=str.upper, choices=list(EMOTIONS))
     sy.set_defaults(func=cmd_say)
 
-    s = sub.add_parser("stop", help="immediate safe hold", parents=[common])
+    s = sub.add_parser("stop", help="immediate safe hold; it sticks until `rmdb resume`", parents=[common])
     s.set_defaults(func=cmd_stop)
+
+    r = sub.add_parser("resume", help="lift a hold (operator stop, cleared driver fault)", parents=[common])
+    r.set_defaults(func=cmd_resume)
 
     st = sub.add_parser("status", help="daemon status", parents=[common])
     add_json_option(st)

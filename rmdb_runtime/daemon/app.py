@@ -109,6 +109,7 @@ class Runtime:
         self.camera = None
         self.events: asyncio.Queue = asyncio.Queue(maxsize=EVENT_QUEUE_MAX)
         self.events_refused = 0
+        self.event_failures = 0  # events whose handling raised (answered with the error)
         self.last_event_s = self.clock.now()
         self.restarts: dict[str, int] = {}
         self.control = ControlServer(config.control.socket_path, make_handlers(self),
@@ -281,14 +282,22 @@ class Runtime:
             await self.clock.run_blocking(self.ruleset.poll, worker=self.rule_reloader)
 
     async def _select_loop(self) -> None:
+        """One event at a time. An event whose handling fails is logged and answered with
+        the error; the loop goes on with the next (a bad event must not cost the others)."""
         while True:
             event, reply = await self.events.get()
             try:
                 record = await self.selector.handle(event)
-            except BaseException as exc:
+            except asyncio.CancelledError:
                 if reply is not None and not reply.done():
-                    reply.set_exception(exc if isinstance(exc, Exception) else RuntimeError("cancelled"))
+                    reply.set_exception(RuntimeError("the daemon is shutting down"))
                 raise
+            except Exception as exc:  # noqa: BLE001 - counted, logged, answered
+                self.event_failures += 1
+                log.exception("%s event failed", event.kind)
+                if reply is not None and not reply.done():
+                    reply.set_exception(exc)
+                continue
             if reply is not None and not reply.done():
                 reply.set_result(record)
 
@@ -401,7 +410,7 @@ class Runtime:
                                        f"holding; {name} refused until the driver reconnects")
             traj = await self.clock.run_blocking(self.library.synthesize, name, params or {})
             previous = self.executor.current()["layers"].get(layer)
-            handle = self.executor.play(traj, layer)
+            handle = self.executor.play(traj, layer, resume=True)  # an operator's request
         except DriverFaultError as exc:
             raise RequestError("driver_fault", str(exc)) from None
         result = {"gesture": traj.name, "layer": layer, "params": traj.params,
@@ -426,8 +435,17 @@ class Runtime:
         return {"speech_start_s": perf.speech_start_s, "errors": perf.errors}
 
     def stop(self, reason: str = "stop command") -> None:
-        """Immediate safe hold at the commanded pose; the next gesture lifts it."""
+        """Immediate safe hold at the commanded pose; it sticks (rules cannot lift it) until
+        an operator resumes (`resume`, or `gesture`)."""
         self.executor.stop(reason)
+
+    def resume(self) -> bool:
+        """An operator lifts a hold; False when there was none. RequestError driver_fault
+        while the driver is faulted."""
+        try:
+            return self.executor.resume()
+        except DriverFaultError as exc:
+            raise RequestError("driver_fault", str(exc)) from None
 
     def shutdown(self) -> None:
         """Ease to neutral and end run() (as one SIGTERM does)."""
@@ -452,7 +470,8 @@ class Runtime:
                       "overruns": self.rule_guard.overruns,
                       "disabled": self.rule_guard.status()["disabled"]},
             "restarts": dict(self.restarts),
-            "events": {"waiting": self.events.qsize(), "refused": self.events_refused},
+            "events": {"waiting": self.events.qsize(), "refused": self.events_refused,
+                       "failed": self.event_failures},
             "watchdog": {"systemd": self.notifier.enabled, "tick_stalls": self.tick_stalls},
             "pid": os.getpid(),
             "uptime_s": time.monotonic() - self.started_s,

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import DriverFaultError
+from ..errors import GestureError
 
 GAZE_TRACK_NAME = "GAZE_TRACK"
 GAZE_CHANNELS = ("neck_yaw", "neck_pitch", "eye_yaw_l", "eye_yaw_r", "eye_pitch")
@@ -50,6 +50,6 @@ class GazeTracker:
                               params={"speaker": sid, "phi": g.gaze_yaw, "theta": g.gaze_pitch})
             try:
                 self.executor.play(traj, "gaze")
-            except DriverFaultError:
-                continue  # holding until the driver reconnects; follow the speaker after that
+            except GestureError:
+                continue  # a hold (fault, operator stop): follow the speaker once it is lifted
             last_id, last_angles = sid, angles

@@ -6,6 +6,7 @@ Runtime's public API (so the socket, the demo and the tests drive the same metho
     gesture   {"name", "params"?, "layer"?, "wait"?}     -> what plays, and its outcome with wait
     gestures  {}                                         -> the library's gestures and rejects
     stop      {}                                         -> {"holding": true}
+    resume    {}                                         -> {"resumed": bool} (lifts a hold)
     shutdown  {}                                         -> {"shutting_down": true}
     hear      {"sentence", "speaker"?, "speaker_at"?, "wait"?} -> the interaction record
     person    {"id", "at"} arrives or moves; {"id", "leave": true} leaves
@@ -43,6 +44,9 @@ def make_handlers(rt) -> dict:
         rt.stop("stop command")
         return {"holding": True}
 
+    async def resume(args: dict) -> dict:
+        return {"resumed": rt.resume()}
+
     async def shutdown(args: dict) -> dict:
         rt.shutdown()
         return {"shutting_down": True}
@@ -73,5 +77,5 @@ def make_handlers(rt) -> dict:
         return rt.rules_status()
 
     return {"ping": ping, "status": status, "gesture": gesture, "gestures": gestures,
-            "stop": stop, "shutdown": shutdown, "hear": hear, "person": person, "say": say,
+            "stop": stop, "resume": resume, "shutdown": shutdown, "hear": hear, "person": person, "say": say,
             "rules": rules}
