@@ -161,7 +161,7 @@ def test_a_self_colliding_database_synthesis_is_replaced_by_the_keyframes_or_ref
 
 
 def test_pointing_with_a_face_direction_turns_the_head_there_on_either_side(robot, lib):
-    from rmdb_runtime.bench.precision_bench import gaze_direction
+    from rmdb_runtime.motion.gaze import gaze_direction
 
     for p in ({"x": 0.3, "y": 0.4, "z": 0.5, "phi": -0.2, "theta": -0.3},
               {"x": -0.3, "y": 0.4, "z": 0.5, "phi": -0.5, "theta": 0.2}):

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .executor_bench import _interrupter, _summary, bench_executor
+from .executor_bench import interrupter, lateness_summary, bench_executor
 
 SEGMENT_S = 1.0
 FRAME_PX = (640, 480)
@@ -77,7 +77,7 @@ async def _measure(seconds: float, config_path, photo: Path) -> dict:
         on_flag["on"] = on
         n0, m0 = ex.stats.n, ex.stats.missed
         run = asyncio.ensure_future(ex.run())
-        intr = asyncio.ensure_future(_interrupter(ex, library, 0.5, clock))
+        intr = asyncio.ensure_future(interrupter(ex, library, 0.5, clock))
         t0 = time.monotonic()
         await asyncio.sleep(SEGMENT_S)
         if on:
@@ -98,7 +98,7 @@ async def _measure(seconds: float, config_path, photo: Path) -> dict:
         elapsed += SEGMENT_S
     driver.close()
     ex.close()
-    with_cam, without = _summary(late[True], missed[True]), _summary(late[False], missed[False])
+    with_cam, without = lateness_summary(late[True], missed[True]), lateness_summary(late[False], missed[False])
     ms = np.asarray(stats["ms"] or [np.nan])
     return {
         "seconds": seconds, "frame_px": list(FRAME_PX), "detect_width_px": cam_cfg.detect_width_px,

@@ -33,7 +33,7 @@ SEGMENT_S = 0.5  # one interrupt per executor segment: every 0.5 s
 PRESYNTH = False
 
 
-def _summary(late_s: list[float], missed: int, compute_s: list[float] | None = None) -> dict:
+def lateness_summary(late_s: list[float], missed: int, compute_s: list[float] | None = None) -> dict:
     a = np.asarray(late_s) * 1e3
     out = {"ticks": int(a.size), "missed": int(missed),
            "lateness_ms": {"p50": float(np.percentile(a, 50)), "p99": float(np.percentile(a, 99)),
@@ -61,7 +61,7 @@ async def _bare_segment(clock, period, seconds, late, missed):
         k += 1
 
 
-async def _interrupter(executor, library, every_s, clock):
+async def interrupter(executor, library, every_s, clock):
     rng = np.random.default_rng(0)
     names = [n for n in library.names() if library.layer_of(n) == "gesture"]
     n = 0
@@ -122,7 +122,7 @@ async def _measure(seconds: float, config_path) -> dict:
         bare_missed = await _bare_segment(clock, period, seg, bare_late, bare_missed)
         n0, m0 = ex.stats.n, ex.stats.missed
         run = asyncio.ensure_future(ex.run())
-        intr = asyncio.ensure_future(_interrupter(ex, library, 0.5, clock))
+        intr = asyncio.ensure_future(interrupter(ex, library, 0.5, clock))
         await asyncio.sleep(seg)
         intr.cancel()
         run.cancel()
@@ -137,8 +137,8 @@ async def _measure(seconds: float, config_path) -> dict:
         elapsed += seg
     driver.close()
     ex.close()
-    bare = _summary(bare_late, bare_missed)
-    exe = _summary(ex_late, ex_missed, ex_comp)
+    bare = lateness_summary(bare_late, bare_missed)
+    exe = lateness_summary(ex_late, ex_missed, ex_comp)
     exe["interrupts"] = interrupts
     exe["clamped_ticks"] = ex.stats.clamped_ticks
     r2s = np.array(ex.stats.request_to_start_ticks or [0])

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..experiments.demo import _configure
-from ..daemon.app import _rss_mb
+from ..experiments.demo import configure_demo
+from ..daemon.app import rss_mb
 
 SENTENCES = [
     "Hello", "What is your name?", "My name is Ken", "Where is the bathroom?", "Where is the exit?",
@@ -36,7 +36,7 @@ async def _soak(hours: float, seed: int, config_path) -> dict:
     rng = np.random.default_rng(seed)
     with tempfile.TemporaryDirectory(prefix="rmdb-soak-") as tmp:
         tmp = Path(tmp)
-        cfg = _configure(config_path, "I+P", tmp, tmp)
+        cfg = configure_demo(config_path, "I+P", tmp, tmp)
         cfg.interactions_path = None            # a soak's log would only measure the disk
         rt = Runtime(cfg)
         rt.clock_speed = None
@@ -66,7 +66,7 @@ async def _soak(hours: float, seed: int, config_path) -> dict:
             await asyncio.sleep(0.01)
         t0 = rt.clock.now()
         end = t0 + hours * 3600.0
-        rss = [(0.0, _rss_mb())]
+        rss = [(0.0, rss_mb())]
         next_rss = t0 + RSS_EVERY_S
         present: dict[str, list[float]] = {}
         said = interrupts = 0
@@ -76,7 +76,7 @@ async def _soak(hours: float, seed: int, config_path) -> dict:
             await rt.clock.sleep(float(rng.exponential(2.5)))
             now = rt.clock.now()
             if now >= next_rss:
-                rss.append(((now - t0) / 3600.0, _rss_mb()))
+                rss.append(((now - t0) / 3600.0, rss_mb()))
                 next_rss += RSS_EVERY_S
             r = rng.random()
             if (r < 0.08 or not present) and len(present) < 4:

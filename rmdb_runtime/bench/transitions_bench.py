@@ -11,24 +11,18 @@ OMPL RRTConnect on the problems that needed the RRT, with the same collision che
 
 from __future__ import annotations
 
-import asyncio
 import time
 
 import numpy as np
 
-from ..drivers import make_driver
-
-from ..clock import VirtualClock
 from ..config import load_config
-from ..daemon.executor import Executor
+from ..experiments.transition_trial import (RATE_HZ, InterruptionTrial, baseline_connections, full_trajectory,
+                                            hand_positions_lr)
 from ..motiondb.library import library_from_config
-from ..motion.blend import motion_graph_blend
 from ..motion.planning.transition import TransitionPlanner
 from ..robot import load_description
 from ..robot.collision import SelfCollisionChecker
-from ..robot.kinematics import marker_positions
 
-RATE_HZ = 30.0
 
 
 def _random_params(info: dict, rng) -> dict:
@@ -41,69 +35,13 @@ def _random_params(info: dict, rng) -> dict:
     return out
 
 
-def _hands(robot, frames):
-    names = [m[0] for m in robot.markers]
-    pos = marker_positions(robot, frames)
-    return pos[:, [names.index("hand_l"), names.index("hand_r")]]
-
-
 def _speed_acc(robot, frames):
     """Peak hand speed (m/s) and acceleration (m/s^2) over both hands."""
-    h = _hands(robot, frames)
+    h = hand_positions_lr(robot, frames)
     v = np.linalg.norm(np.diff(h, axis=0), axis=2) * RATE_HZ
     vel = np.diff(h, axis=0) * RATE_HZ
     a = np.linalg.norm(np.diff(vel, axis=0), axis=2) * RATE_HZ
     return float(v.max(initial=0.0)), float(a.max(initial=0.0))
-
-
-class _Trial:
-    def __init__(self, robot, lib, planner):
-        self.robot, self.lib, self.planner = robot, lib, planner
-        self.body = robot.part_indices("neck", "torso", "arm_l", "arm_r", "hand_l", "hand_r")
-
-    def run(self, steps):
-        """steps: [(gesture, params, tick to interrupt at or None for the last)]"""
-
-        async def main():
-            clock = VirtualClock()
-            driver = make_driver("mock", self.robot, {}, clock=clock)
-            driver.open()
-            ex = Executor(self.robot, driver, clock, _cfg(), self.planner)
-            frames, marks = [], []
-            for name, params, at in steps:
-                h = ex.play(self.lib.synthesize(name, params))
-                marks.append((len(frames), h))
-                n = at if at is not None else h.blend_frames + 45
-                frames += [ex.tick() for _ in range(n)]
-            return np.array(frames), marks, ex
-
-        return asyncio.run(main())
-
-
-def _cfg():
-    from ..daemon.executor import ExecutorConfig
-
-    return ExecutorConfig(planner="inline")
-
-
-def _baselines(robot, a_full, i, b_full, k1, n_trans, m=10):
-    """Frames around the switch for the three comparison connections of thesis 4.3.2."""
-    pre = a_full[max(0, i - 3):i + 1]
-    direct = np.vstack([pre, b_full[k1:k1 + 6]])
-    s = np.linspace(0, 1, n_trans + 1)[1:, None]
-    linear = np.vstack([pre, a_full[i] + s * (b_full[k1] - a_full[i]), b_full[k1 + 1:k1 + 6]])
-    a_next = a_full[i + 1:i + 1 + m]
-    if a_next.shape[0] < m:
-        a_next = np.vstack([a_next, np.repeat(a_full[-1:], m - a_next.shape[0], axis=0)])
-    mg = np.vstack([pre, motion_graph_blend(a_next, b_full[:m]), b_full[m:m + 6]])
-    return {"direct": direct, "linear": linear, "motion_graph": mg}
-
-
-def _full_traj(robot, lib, name, params):
-    tr = lib.synthesize(name, params)
-    f = np.tile(robot.neutral, (tr.n_frames, 1))
-    f[:, tr.channels] = tr.positions
-    return f, (tr.key_frames[0] if tr.key_frames else 0), tr
 
 
 def run(trials: int = 100, seed: int = 0, ompl: bool = True, config_path=None) -> dict:
@@ -114,7 +52,7 @@ def run(trials: int = 100, seed: int = 0, ompl: bool = True, config_path=None) -
     lib = library_from_config(cfg, robot, RATE_HZ)
     planner = TransitionPlanner(robot, checker, RATE_HZ, cfg.transition)
     rng = np.random.default_rng(seed)
-    runner = _Trial(robot, lib, planner)
+    runner = InterruptionTrial(robot, lib, planner)
     names = [n for n in lib.names() if lib.layer_of(n) == "gesture"]
 
     records, problems = [], []
@@ -128,7 +66,7 @@ def run(trials: int = 100, seed: int = 0, ompl: bool = True, config_path=None) -
         for ((start, h), (prev_start, prev_h)), nxt in zip(zip(marks[1:], marks[:-1]), bounds[1:]):
             n = h.blend_frames
             completed = start + n <= nxt  # not itself interrupted before reaching B
-            b_full, k1, tr = _full_traj(robot, lib, h.trajectory.name, h.trajectory.params)
+            b_full, k1, tr = full_trajectory(robot, lib, h.trajectory.name, h.trajectory.params)
             window = frames[max(0, start - 3):start + n + 6]
             v, a = _speed_acc(robot, window)
             ours["speed"].append(v)
@@ -141,11 +79,11 @@ def run(trials: int = 100, seed: int = 0, ompl: bool = True, config_path=None) -
                 q = frames[end].copy()
                 want = q.copy()
                 want[tr.channels] = tr.positions[k1]
-                hand_err = float(np.linalg.norm(_hands(robot, q[None]) - _hands(robot, want[None]), axis=2).max())
+                hand_err = float(np.linalg.norm(hand_positions_lr(robot, q[None]) - hand_positions_lr(robot, want[None]), axis=2).max())
             # baselines switch at the same tick; A's future is taken as held (the executed frames
             # after the switch are ours)
             a_full = frames[:start]
-            for k, bf in _baselines(robot, np.vstack([a_full, frames[start:start + 1]]), start - 1,
+            for k, bf in baseline_connections(robot, np.vstack([a_full, frames[start:start + 1]]), start - 1,
                                     b_full, k1, n).items():
                 vb, ab = _speed_acc(robot, bf)
                 baseline_stats[k]["speed"].append(vb)

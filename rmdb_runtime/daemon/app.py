@@ -57,7 +57,7 @@ WATCHDOG_CHECK_S = 1.0  # how often the watchdog looks at the tick count (at mos
 GIL_SWITCH_INTERVAL_S = 0.0002
 
 
-def _rss_mb() -> float:
+def rss_mb() -> float:
     """Resident set size of this process (Linux /proc), MB."""
     try:
         with open("/proc/self/status") as fh:
@@ -417,7 +417,7 @@ class Runtime:
             "executor": self.executor.status(),
             "gestures": len(self.library.names()),
             "control": {"requests": self.control.requests, "errors": self.control.errors},
-            "rss_mb": _rss_mb(),
+            "rss_mb": rss_mb(),
             "interaction_log": self.interaction_log.status(),
             "clock": "virtual" if isinstance(self.clock, VirtualClock) else "real",
             "sensors": {

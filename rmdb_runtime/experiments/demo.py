@@ -31,7 +31,7 @@ SYSTEMS = {   # thesis chapter 6: (un)interruptible x (non-)parametric
 DEFAULT_SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "reception.yaml"
 
 
-def _configure(config_path, system: str | None, out_dir: Path, sock_dir: Path):
+def configure_demo(config_path, system: str | None, out_dir: Path, sock_dir: Path):
     cfg = load_config(config_path)
     cfg.clock = "virtual"
     cfg.driver_name = "mock"
@@ -132,7 +132,7 @@ def run_demo(scenario_path=None, config_path=None, speed: float | None = None, o
     out = Path(out_dir) if out_dir else Path(f"demo-report-{scenario.name}")
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="rmdb-demo-") as sock_dir:
-        cfg = _configure(config_path, system, out, Path(sock_dir))
+        cfg = configure_demo(config_path, system, out, Path(sock_dir))
         if echo:
             echo(f"== scenario {scenario.name}: {scenario.description} ({system}, "
                  f"{'as fast as possible' if not speed else f'{speed:g}x real time'})")

@@ -19,7 +19,8 @@ def plot_transition(out_png, a: str = "FLEX_MUSCLE", b: str = "SPREAD_BOTH", at_
     """Fig. 4.19: right- and left-hand speed through an interruption of A by B, ours against
     the direct-connection, linear-interpolation and plain Motion Graph baselines (4.3.2)."""
     from ..atomic import atomic_open
-    from ..bench.transitions_bench import RATE_HZ, _baselines, _full_traj, _hands, _Trial
+    from .transition_trial import (RATE_HZ, InterruptionTrial, baseline_connections, full_trajectory,
+                                   hand_positions_lr)
     from ..config import load_config
     from ..motiondb.library import library_from_config
     from ..motion.planning.transition import TransitionPlanner
@@ -32,17 +33,17 @@ def plot_transition(out_png, a: str = "FLEX_MUSCLE", b: str = "SPREAD_BOTH", at_
     lib = library_from_config(cfg, robot, RATE_HZ)
     planner = TransitionPlanner(robot, checker, RATE_HZ, cfg.transition)
     at = max(1, int(round(at_s * RATE_HZ)))
-    frames, marks, ex = _Trial(robot, lib, planner).run([(a, {}, at), (b, {}, None)])
+    frames, marks, ex = InterruptionTrial(robot, lib, planner).run([(a, {}, at), (b, {}, None)])
     start, h = marks[1]
-    b_full, k1, _ = _full_traj(robot, lib, b, {})
+    b_full, k1, _ = full_trajectory(robot, lib, b, {})
     curves = {"proposed (" + str(h.transition) + ")": frames[max(0, start - 3):start + h.blend_frames + 6]}
-    curves.update(_baselines(robot, frames[:start + 1], start - 1, b_full, k1, h.blend_frames))
+    curves.update(baseline_connections(robot, frames[:start + 1], start - 1, b_full, k1, h.blend_frames))
     plt = _pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
     for side, ax in zip(("left", "right"), axes):
         j = 0 if side == "left" else 1
         for label, f in curves.items():
-            hand = _hands(robot, f)[:, j]
+            hand = hand_positions_lr(robot, f)[:, j]
             speed = np.linalg.norm(np.diff(hand, axis=0), axis=1) * RATE_HZ
             t = (np.arange(speed.size) - 3) / RATE_HZ
             ax.plot(t, speed, label=label, lw=2 if label.startswith("proposed") else 1)
@@ -176,9 +177,10 @@ def plot_coverage(out_png, gesture: str = "POINT", n: int = 9, samples: int = 10
     targets, with the n database examples' own parameters (white circles). No key-pose
     correction: this is what the blend of eq. 3.10 alone reaches."""
     from ..atomic import atomic_open
-    from ..bench import precision_bench as pb
     from ..config import load_config
+    from ..motiondb.grid_examples import GAZE_AREA, POINT_AREA, gaze_examples, point_examples
     from ..motiondb.library import GestureLibrary
+    from ..motion.gaze import gaze_direction
     from ..motion.key_pose import hand_positions
     from ..robot import load_description
 
@@ -187,8 +189,8 @@ def plot_coverage(out_png, gesture: str = "POINT", n: int = 9, samples: int = 10
     lib = GestureLibrary(robot, cfg.gestures_directory, cfg.executor.rate_hz)
     rng = np.random.default_rng(seed)
     if gesture.upper() == "POINT":
-        ex, _grid = pb._point_examples(robot, lib, n)
-        area = pb.POINT_AREA
+        ex, _grid = point_examples(robot, lib, n)
+        area = POINT_AREA
         targets = np.column_stack([rng.uniform(*area["x"], samples), rng.uniform(*area["y"], samples),
                                    np.full(samples, area["z"])])
         synth = np.array([ex.synthesize(t)[ex.key_frame] for t in targets])
@@ -197,12 +199,12 @@ def plot_coverage(out_png, gesture: str = "POINT", n: int = 9, samples: int = 10
         examples, labels, scale = ex.params[:, :2], ("x (lateral) [mm]", "y (height) [mm]"), 1000.0
         err = np.linalg.norm(hands - targets, axis=1)
     else:
-        ex = pb._gaze_examples(robot, lib, n)
-        area = pb.GAZE_AREA
+        ex = gaze_examples(robot, lib, n)
+        area = GAZE_AREA
         targets = np.column_stack([rng.uniform(*area["phi"], samples), rng.uniform(*area["theta"], samples)])
         poses = np.array([ex.synthesize(t)[0] for t in targets])
         q = robot.full_frames(ex.channels, poses)
-        got = pb.gaze_direction(robot, q)
+        got = gaze_direction(robot, q)
         examples, labels, scale = ex.params, ("phi [rad]", "theta [rad]"), 1.0
         err = np.linalg.norm(got - targets, axis=1)
     plt = _pyplot()

@@ -26,6 +26,7 @@ whose writes commit as one transaction that also re-checks the keys the rule rea
 from __future__ import annotations
 
 import enum
+import functools
 import hashlib
 import logging
 import math
@@ -43,7 +44,6 @@ log = logging.getLogger("rmdb.rules")
 
 FALLBACK_SENTENCE = "Can you say it one more time, please?"
 DEFAULT_IMPORT_BUDGET_S = 2.0  # a rule file's import (compile + exec) longer than this is an error
-EYE_HEIGHT_M = 0.67  # robot frame (pelvis origin): where gaze angles are measured from
 
 
 class RuleError(RmdbError):
@@ -100,12 +100,23 @@ def contains_any(word: str, candidates: Iterable[str]) -> bool:
     return any(w == c.lower() for c in candidates)
 
 
-def location_to_angle(location, eye_height_m: float = EYE_HEIGHT_M) -> tuple[float, float]:
-    """(phi, theta): yaw toward +x (the robot's left) and pitch up, from the eyes to `location`."""
-    x, y, z = (float(v) for v in location)
-    phi = math.atan2(x, z)
-    theta = math.atan2(y - eye_height_m, math.hypot(x, z))
-    return phi, theta
+@functools.cache
+def shipped_eye_height_m() -> float:
+    """Height of the eyes above the robot frame's origin in the shipped robot description
+    (read once, on first use: rule files import this module without numerics)."""
+    from ..motion.gaze import eye_centre_m
+    from ..robot import DEFAULT_DESCRIPTION, load_description
+
+    return float(eye_centre_m(load_description(DEFAULT_DESCRIPTION))[1])
+
+
+def location_to_angle(location, eye_height_m: float | None = None) -> tuple[float, float]:
+    """(phi, theta): yaw toward +x (the robot's left) and pitch up, from the eyes (on the
+    robot's vertical axis, `eye_height_m` up; default: the shipped description's) to `location`."""
+    from ..motion.gaze import angles_toward
+
+    height = shipped_eye_height_m() if eye_height_m is None else eye_height_m
+    return angles_toward(location, (0.0, height, 0.0))
 
 
 def prime_keyword(keywords: Mapping[str, float]) -> str:
@@ -270,6 +281,7 @@ def load_rule_file(path: Path) -> list[Rule]:
         raise RuleError(describe_error(exc, path)) from None
     for r in rules:
         r._rmdb_file = path  # for error reports at run time
+    shipped_eye_height_m()  # read here, so a rule's first location_to_angle stays within its budget
     return rules
 
 

@@ -1,6 +1,10 @@
 """Gaze movement planning of appendix B (after Masuko et al.): how a gaze toward a point is
 shared between the head and the eyes, with eye convergence.
 
+This is also the one place that turns "toward a point" into angles (`direction_angles`,
+`angles_toward`, `gaze_direction`): the rules, the performer, the database build and the
+precision bench all call it.
+
 Angles here are in the robot frame's sense: yaw positive toward +x (the robot's left), pitch
 positive upward. (The thesis' figure measures x the other way, which is why its eq. B.4-B.5
 read x +- l/2 where we read x -+ l/2: the left eye sits at +l/2 here.)
@@ -43,6 +47,11 @@ class EyeGeometry:
         mid = 0.5 * (el + er)
         return cls(pivot, float(np.linalg.norm(el - er)), float(mid[2] - pivot[2]), float(mid[1] - pivot[1]))
 
+    @property
+    def centre_m(self) -> np.ndarray:
+        """The point between the eyes (robot frame, metres)."""
+        return self.pivot_m + np.array([0.0, self.eye_height_m, self.eye_forward_m])
+
 
 @dataclass(frozen=True)
 class GazeAngles:
@@ -73,6 +82,38 @@ def gaze_angles(target_m, eyes: EyeGeometry, alpha: float = 0.5) -> GazeAngles:
     return GazeAngles(v_x, h_x, e_l, e_r, v_y, h_y, v_y - h_y)
 
 
+def direction_angles(d):
+    """(..., 3) directions -> (..., 2) (phi, theta): yaw toward +x (the robot's left) and pitch
+    up, the angles a GAZE takes (Table 3.2 #1)."""
+    d = np.asarray(d, dtype=np.float64)
+    return np.stack([np.arctan2(d[..., 0], d[..., 2]), np.arctan2(d[..., 1], np.hypot(d[..., 0], d[..., 2]))],
+                    axis=-1)
+
+
+def angles_toward(target_m, from_m) -> tuple[float, float]:
+    """(phi, theta) from the point `from_m` toward `target_m` (robot frame, metres)."""
+    phi, theta = direction_angles(np.asarray(target_m, dtype=np.float64) - np.asarray(from_m, dtype=np.float64))
+    return float(phi), float(theta)
+
+
+def eye_centre_m(robot) -> np.ndarray:
+    """The point between the eyes at the neutral pose (robot frame, metres)."""
+    return eyes_of(robot).centre_m
+
+
+def gaze_direction(robot, q: np.ndarray) -> np.ndarray:
+    """(N, 42) poses -> (N, 2) measured (phi, theta): the head frame's rotation (FK) applied
+    to the eyes' mean yaw and their pitch: where a pose looks."""
+    from ..robot.kinematics import frame_transforms
+
+    rot, _ = frame_transforms(robot, q)
+    head = [f.name for f in robot.frames].index("head")
+    yaw = 0.5 * (q[:, robot.index("eye_yaw_l")] + q[:, robot.index("eye_yaw_r")])
+    pitch = q[:, robot.index("eye_pitch")]
+    d_head = np.stack([np.sin(yaw) * np.cos(pitch), np.sin(pitch), np.cos(yaw) * np.cos(pitch)], axis=1)
+    return direction_angles(np.einsum("nij,nj->ni", rot[:, head], d_head))
+
+
 GAZE_DISTANCE_M = 1.5    # where a (phi, theta) gaze converges when no point is given
 
 
@@ -80,8 +121,7 @@ def direction_target(eyes: EyeGeometry, phi_rad: float, theta_rad: float,
                      distance_m: float = GAZE_DISTANCE_M) -> np.ndarray:
     """A point `distance_m` from the eyes in direction (phi yaw left-positive, theta pitch
     up-positive): how a GAZE given as angles (Table 3.2 #1) gets a convergence distance."""
-    c = eyes.pivot_m + np.array([0.0, eyes.eye_height_m, eyes.eye_forward_m])
-    return c + distance_m * np.array([np.sin(phi_rad) * np.cos(theta_rad), np.sin(theta_rad),
+    return eyes.centre_m + distance_m * np.array([np.sin(phi_rad) * np.cos(theta_rad), np.sin(theta_rad),
                                       np.cos(phi_rad) * np.cos(theta_rad)])
 
 

@@ -13,7 +13,7 @@ import numpy as np
 
 from ..robot.kinematics import marker
 from .blend import min_jerk
-from .retarget import _ik
+from .retarget import marker_ik
 
 ARM_JOINTS = ("shoulder_pitch", "shoulder_roll", "shoulder_yaw", "elbow")
 IK_ITERATIONS = 15
@@ -36,7 +36,7 @@ def correct_key_pose(robot, frames: np.ndarray, channels: np.ndarray, key: int, 
         return frames
     q = robot.full_frames(channels, frames[:, key])
     before = q.copy()
-    q = _ik(robot, q, joints, [f"hand_{side}"], np.asarray(targets, dtype=float)[:, None, :],
+    q = marker_ik(robot, q, joints, [f"hand_{side}"], np.asarray(targets, dtype=float)[:, None, :],
             iters=iters, tol_m=tol_m)
     dq = (q - before)[:, channels]                                   # (N, D)
     out = np.empty_like(frames)

@@ -107,7 +107,7 @@ class KeyframeGesture:
         mirrored = self.one_hand and p.get("side", 1.0) < 0
         if self.one_hand:
             given["side"] = -1.0 if mirrored else 1.0
-        ch = robot.indices([_mirror_name(c) if mirrored else c for c in self.channels])
+        ch = robot.indices([mirror_name(c) if mirrored else c for c in self.channels])
         neutral = robot.neutral[ch]
         seq_k = self._sequence(repeats)
         seq_t = [self.times_s[0]]
@@ -171,7 +171,7 @@ MIRROR_NEGATE = {"neck_yaw", "neck_roll", "torso_yaw", "torso_roll", "eye_yaw_l"
 _SIDED_PARTS = ("clavicle", "shoulder", "elbow", "forearm", "wrist", "finger", "thumb")
 
 
-def _mirror_name(channel: str) -> str:
+def mirror_name(channel: str) -> str:
     if channel.endswith("_l") and channel.startswith(_SIDED_PARTS):
         return channel[:-2] + "_r"
     if channel.endswith("_r") and channel.startswith(_SIDED_PARTS):

@@ -10,13 +10,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from .keyframes import MIRROR_NEGATE, _mirror_name
+from .keyframes import MIRROR_NEGATE, mirror_name
 
 
 def mirror_channel(name: str) -> str:
     if name in ("eye_yaw_l", "eye_yaw_r"):
         return "eye_yaw_r" if name.endswith("_l") else "eye_yaw_l"
-    return _mirror_name(name)
+    return mirror_name(name)
 
 
 def mirror(robot, channels: np.ndarray, frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

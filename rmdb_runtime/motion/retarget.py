@@ -55,7 +55,7 @@ def _marker_index(robot) -> dict[str, int]:
     return {name: k for k, (name, _f, _o) in enumerate(robot.markers)}
 
 
-def _ik(robot, q, joints, names, targets, iters=25, tol_m=1e-6):
+def marker_ik(robot, q, joints, names, targets, iters=25, tol_m=1e-6):
     """Batched damped least squares: move `joints` so markers `names` reach targets (N, M, 3),
     stopping early once every residual is under tol_m."""
     idx = robot.indices(joints)
@@ -137,7 +137,7 @@ def retarget(seq: MarkerSequence, robot, correspondences: dict[str, str]) -> Ret
                 names.append(b)
                 start = base[:, mi[a]] if not targets else targets[-1]
                 targets.append(start + length[(a, b)] * direction[(a, b)])
-            qv = _ik(robot, qv, joints, names, np.stack(targets, axis=1))
+            qv = marker_ik(robot, qv, joints, names, np.stack(targets, axis=1))
         if stage == 0:       # continuity: smooth the independent per-frame solutions, refine
             qv = _smooth(qv, SMOOTH_FRAMES)
             qv = np.clip(qv, robot.lower, robot.upper)

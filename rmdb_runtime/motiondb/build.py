@@ -28,7 +28,7 @@ from ..motion.dtw import warp_to
 from .entry_check import KEY_FRAME_MAX_SHARE, EntryError, check_entry
 
 # POINT and PUNCH examples: the hand placed on a grid over thesis 4.2.1's target area (our axes:
-# x lateral, y up, z forward; see bench/precision_bench.py) at two depths around its 0.4 m
+# x lateral, y up, z forward; see motiondb/grid_examples.py) at two depths around its 0.4 m
 HAND_GRID_X_M = (-0.1, 0.15, 0.4)
 HAND_GRID_Y_M = (0.3, 0.55, 0.8)
 HAND_GRID_Z_M = (0.3, 0.45)
@@ -208,6 +208,7 @@ def hand_examples(robot, library, name: str, grid: np.ndarray):
     example's parameter, measured by FK, is where its hand is. Returns (rendered reference,
     frames (E, T, D), combos)."""
     from ..robot.kinematics import marker
+    from ..motion.gaze import angles_toward
     from ..motion.key_pose import correct_key_pose
 
     g = library.keyframes[name]
@@ -219,8 +220,7 @@ def hand_examples(robot, library, name: str, grid: np.ndarray):
         far = shoulder + FAR_M * d
         c = {k: float(np.clip(v, g.parameters[k].lower, g.parameters[k].upper))
              for k, v in zip("xyz", far)}
-        h = p - head
-        look = {"phi": float(np.arctan2(h[0], h[2])), "theta": float(np.arctan2(h[1], np.hypot(h[0], h[2])))}
+        look = dict(zip(("phi", "theta"), angles_toward(p, head)))
         c.update({k: float(np.clip(v, g.parameters[k].lower, g.parameters[k].upper))
                   for k, v in look.items() if k in g.parameters})
         combos.append(dict(c, side=1.0))
@@ -234,7 +234,7 @@ def hand_examples(robot, library, name: str, grid: np.ndarray):
 
 def _measure(robot, name: str, q: np.ndarray) -> np.ndarray | None:
     """Table 3.2 parameter of key poses (N, 42) by forward kinematics."""
-    from ..bench.precision_bench import gaze_direction
+    from ..motion.gaze import gaze_direction
     from ..robot.kinematics import marker
 
     if name == "GAZE":

@@ -1,4 +1,6 @@
-"""Motion-capture input (thesis 3.3.2, 4.1.4, appendix A): readers for BVH, Kinect skeleton CSV
+"""Motion-capture input: BVH, Kinect CSV and C3D readers, skeleton maps, registration.
+
+Thesis 3.3.2, 4.1.4, appendix A: readers for BVH, Kinect skeleton CSV
 and C3D into one `MarkerSequence`, skeleton mappings onto the robot's marker set, resampling and
 gap handling, and the top-view rigid registration of appendix A."""
 
