@@ -258,7 +258,9 @@ class _MemoryTx(BackendTx):
 
 class RedisBackend(Backend):
     def __init__(self, url: str, timeout_s: float = 2.0):
-        import redis.asyncio as aioredis
+        from .extras import require
+
+        aioredis = require("redis.asyncio", "the Redis KV backend")
 
         self.url = url
         self._redis_mod = aioredis

@@ -5,13 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+from ..extras import pyplot, require
 
 
 def plot_transition(out_png, a: str = "FLEX_MUSCLE", b: str = "SPREAD_BOTH", at_s: float = 1.0,
@@ -38,7 +32,7 @@ def plot_transition(out_png, a: str = "FLEX_MUSCLE", b: str = "SPREAD_BOTH", at_
     b_full, k1, _ = full_trajectory(robot, lib, b, {})
     curves = {"proposed (" + str(h.transition) + ")": frames[max(0, start - 3):start + h.blend_frames + 6]}
     curves.update(baseline_connections(robot, frames[:start + 1], start - 1, b_full, k1, h.blend_frames))
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
     for side, ax in zip(("left", "right"), axes):
         j = 0 if side == "left" else 1
@@ -70,7 +64,7 @@ def demo_plots(out_dir, records: list[dict], recording: dict, robot, t0: float, 
     from ..robot.kinematics import marker
 
     out_dir = Path(out_dir)
-    plt = _pyplot()
+    plt = pyplot()
     files = []
 
     def save(fig, name):
@@ -132,11 +126,12 @@ def demo_plots(out_dir, records: list[dict], recording: dict, robot, t0: float, 
 
 def robot_gif(path, robot, t_s: np.ndarray, q: np.ndarray, fps: float = 5.0, max_frames: int = 200) -> str:
     """The robot model (capsule links) from the front and from the side, as an animated GIF."""
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    animation = require("matplotlib.animation", "plotting")
+    FuncAnimation, PillowWriter = animation.FuncAnimation, animation.PillowWriter
 
     from ..robot.kinematics import capsule_segments
 
-    plt = _pyplot()
+    plt = pyplot()
     times = np.arange(t_s[0], t_s[-1], 1.0 / fps)[:max_frames]
     idx = np.clip(np.searchsorted(t_s, times), 0, len(t_s) - 1)
     segs = capsule_segments(robot, q[idx])                      # (F, L, 2, 3)
@@ -207,7 +202,7 @@ def plot_coverage(out_png, gesture: str = "POINT", n: int = 9, samples: int = 10
         got = gaze_direction(robot, q)
         examples, labels, scale = ex.params, ("phi [rad]", "theta [rad]"), 1.0
         err = np.linalg.norm(got - targets, axis=1)
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.2, 5.6))
     ax.plot(got[:, 0] * scale, got[:, 1] * scale, "+", ms=4, color="tab:blue", label="synthesised")
     ax.plot(examples[:, 0] * scale, examples[:, 1] * scale, "o", ms=11, mfc="white", mec="k",

@@ -118,9 +118,9 @@ def format_table(rep: dict) -> str:
 
 def _plots(rep: dict, out: Path) -> list[str]:
     from ..atomic import atomic_open
-    from .plots import _pyplot
+    from ..extras import pyplot
 
-    plt = _pyplot()
+    plt = pyplot()
     out.mkdir(parents=True, exist_ok=True)
     names = list(rep["systems"])
     files = []

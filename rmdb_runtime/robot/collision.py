@@ -289,7 +289,9 @@ class SelfCollisionChecker:
 
     # ---- FCL reference -----------------------------------------------------------------------
     def _fcl_objects(self):
-        import fcl  # imported lazily: the fast path must not need it at run time
+        from ..extras import require
+
+        fcl = require("fcl", "the FCL reference checker")  # lazily: the fast path must not need it
 
         if self._fcl is None:
             objs = []

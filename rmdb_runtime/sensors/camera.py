@@ -28,7 +28,9 @@ CAMERA_NICE = 19          # lowest scheduling priority: the daemon always wins a
 
 
 def open_capture(source: str, width_px: int, height_px: int):
-    import cv2
+    from ..extras import require
+
+    cv2 = require("cv2", "the camera")
 
     src = int(source) if source.isdigit() else source
     cap = cv2.VideoCapture(src)

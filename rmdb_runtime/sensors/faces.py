@@ -80,7 +80,9 @@ def _rotation(yaw_rad: float, pitch_rad: float) -> np.ndarray:
 
 class SpeakerDetector:
     def __init__(self, cfg):
-        import cv2
+        from ..extras import require
+
+        cv2 = require("cv2", "speaker detection")
 
         self.cv2 = cv2
         # one OpenCV worker thread: its kernels release the GIL, and a second pool thread

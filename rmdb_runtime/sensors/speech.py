@@ -72,8 +72,9 @@ class Segmenter:
     """Feeds PCM bytes through the endpointer; yields (start_s, end_s, pcm) per utterance."""
 
     def __init__(self, cfg: EndpointConfig = EndpointConfig()):
-        import pocketsphinx as ps
+        from ..extras import require
 
+        ps = require("pocketsphinx", "the speech endpointer")
         self._ep = ps.Endpointer(window=cfg.window_s, ratio=cfg.ratio, vad_mode=cfg.vad_mode,
                                  sample_rate=SAMPLE_RATE_HZ)
         self.frame_bytes = self._ep.frame_bytes

@@ -165,7 +165,7 @@ def cmd_codebook(data: str, out: str, method: str = "bomf") -> dict:
 def plot_scalogram(capture: str, out_png: str) -> dict:
     """Fig. 3.3: m_torso, m_left, m_right of a capture over time and frequency."""
     from ...atomic import atomic_open
-    from ...experiments.plots import _pyplot
+    from ...extras import pyplot
 
     fmt, path, a_s, b_s = parse_query(capture)
     seq = load_capture(path, fmt, LoadOptions())
@@ -174,7 +174,7 @@ def plot_scalogram(capture: str, out_png: str) -> dict:
     a = 0 if a_s is None else int(a_s * seq.rate_hz)
     b = seq.n_frames if b_s is None else int(b_s * seq.rate_hz)
     spec = spec[a:b]
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
     f = cfg.frequencies_hz
     t = (a + np.arange(len(spec))) / seq.rate_hz
@@ -195,7 +195,7 @@ def plot_scalogram(capture: str, out_png: str) -> dict:
 def plot_histogram(capture: str, codebook: str | None, data: str | None, out_png: str) -> dict:
     """Fig. 4.3: the Bag-of-motion-features histogram (level 0) of a capture span, per factor."""
     from ...atomic import atomic_open
-    from ...experiments.plots import _pyplot
+    from ...extras import pyplot
     from .bag_of_features import BagOfFeatures, cumulative_weights, pyramid_histograms
     from .features import motion_features
 
@@ -211,7 +211,7 @@ def plot_histogram(capture: str, codebook: str | None, data: str | None, out_png
     a = 0 if a_s is None else int(a_s * seq.rate_hz)
     b = seq.n_frames if b_s is None else int(b_s * seq.rate_hz)
     h = pyramid_histograms(cumulative_weights(bag.weights(feat[a:b])), np.array([0]), np.array([b - a]), 0)[0]
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(bag.factors), figsize=(2.0 * len(bag.factors) + 2, 2.8), sharey=True)
     axes = np.atleast_1d(axes)
     for ax, fac, off in zip(axes, bag.factors, bag.offsets):

@@ -18,7 +18,9 @@ from ...errors import MocapError
 
 def read_c3d(path: str | Path) -> tuple[list[str], np.ndarray, float, str]:
     """(labels, (T, N, 3) positions, rate_hz, units string such as 'mm')."""
-    import c3d  # imported here: only C3D users need it
+    from ...extras import require
+
+    c3d = require("c3d", "reading C3D captures")  # imported here: only C3D users need it
 
     path = Path(path)
     if not path.exists() or path.stat().st_size == 0:
