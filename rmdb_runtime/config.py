@@ -129,7 +129,7 @@ _names_check = _strings_check("a gesture name")
 GESTURES_SCHEMA = {
     "directory": (str, "database/gestures", None),   # gesture declarations and keyframes
     "database": (str, "database/motion", None),      # motion database (null: keyframes only)
-    "correction": (list, ["POINT", "PUNCH"], _names_check),   # key-pose IK after the blend
+    "correction": (list, None, _names_check),   # key-pose IK after the blend; null: as the gesture files declare
 }
 
 
@@ -320,7 +320,7 @@ class Config:
     control: ControlConfig
     gestures_directory: Path
     gestures_database: Path | None = None
-    gesture_correction: tuple[str, ...] = ("POINT", "PUNCH")
+    gesture_correction: tuple[str, ...] | None = None   # None: the gesture files' database.key_pose_correction
     log_level: str = "INFO"
     kv: KVConfig = field(default_factory=KVConfig)
     rules: RulesConfig = field(default_factory=RulesConfig)
@@ -493,7 +493,8 @@ def load_config(path: str | os.PathLike | None = None, driver: str | None = None
                               control["idle_timeout_s"]),
         gestures_directory=_resolve(base, gestures["directory"]),
         gestures_database=_resolve(base, gestures["database"]),
-        gesture_correction=tuple(n.upper() for n in (gestures["correction"] or ())),
+        gesture_correction=(None if gestures["correction"] is None
+                            else tuple(n.upper() for n in gestures["correction"])),
         log_level=logging_["level"].upper(),
         kv=KVConfig(**kv),
         rules=RulesConfig(**rules),

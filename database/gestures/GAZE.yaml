@@ -9,6 +9,8 @@ source: authored keyframes
 hold_end: true
 approach_s: 0.6          # min-jerk approach from wherever the head is when it starts
 derive: gaze
+database:            # examples measured where the eyes look
+  measure: {gaze: [phi, theta]}
 parameters:
   phi:   {default: 0.0, min: -1.0, max: 1.0}
   theta: {default: 0.0, min: -0.5, max: 0.5}

@@ -5,6 +5,10 @@ layer: gesture
 source: authored keyframes
 one_hand: true
 derive: point_at
+database:            # the hand on a grid, measured by FK with where the face looks; IK at the key pose
+  examples: hand_grid
+  measure: {hand_l: [x, y, z], gaze: [face_phi, face_theta]}
+  key_pose_correction: true
 parameters:
   x:     {default: 0.5, min: -2.5, max: 2.5}
   y:     {default: 0.8, min: 0.0, max: 2.0}

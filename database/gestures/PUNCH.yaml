@@ -4,6 +4,10 @@ layer: gesture
 source: authored keyframes
 one_hand: true
 derive: point_at
+database:            # the hand on a grid, measured by FK; IK at the key pose
+  examples: hand_grid
+  measure: {hand_l: [x, y, z]}
+  key_pose_correction: true
 parameters:
   x:     {default: 0.2, min: -2.0, max: 2.0}
   y:     {default: 0.6, min: 0.0, max: 1.6}

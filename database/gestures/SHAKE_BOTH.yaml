@@ -4,6 +4,8 @@ description: "Shake both arms quickly (Table 3.2 #15)"
 layer: gesture
 source: authored keyframes
 derive: breadth
+database:            # examples measured by the distance between the hands
+  measure: {hands_distance: [l]}
 parameters:
   phi:     {default: 0.0, min: -1.0, max: 1.0}
   theta:   {default: 0.0, min: -0.5, max: 0.5}

@@ -4,6 +4,17 @@ A gesture file (YAML) gives channels, keyframes (time, offsets from neutral), an
 `cycle` of keyframe indices repeated `repeats` times, and parameters. Generic parameters:
 `amplitude` scales every offset, `speed` divides every time, `repeats` repeats the cycle.
 Any other parameter is referenced by name in pose values ("phi", "-0.75*theta").
+An optional `database` mapping says how `rmdb db build` makes the gesture's examples and
+what it measures at their key pose, so synthesis blends over measured parameters:
+
+    database:
+      examples: hand_grid            # the left hand put on a grid of points (else: variations)
+      measure: {hand_l: [x, y, z], gaze: [face_phi, face_theta]}   # quantity: parameter names
+      key_pose_correction: true      # key-pose IK after the blend (unless gestures.correction)
+
+Quantities (MEASURABLE): hand_l (the left hand's position, 3 names), gaze (where the eyes
+look, phi and theta: 2), hands_distance (between the hands: 1). Without `measure` the examples'
+parameters are their variation knobs.
 Between keyframes each channel follows a min-jerk segment (zero velocity at keyframes); a
 segment too fast for a channel's velocity limit is stretched, so every rendering respects the
 robot description whatever `speed` asks for.
@@ -38,6 +49,46 @@ class Parameter:
                 "integer": self.integer}
 
 
+MEASURABLE = {"hand_l": 3, "gaze": 2, "hands_distance": 1}   # quantity -> how many parameter names
+EXAMPLE_KINDS = ("variations", "hand_grid")
+
+
+@dataclass(frozen=True)
+class DatabaseSemantics:
+    """A gesture file's `database` key: how its examples are made and what is measured."""
+    examples: str = "variations"
+    measure: tuple[tuple[str, tuple[str, ...]], ...] = ()     # (quantity, parameter names), in order
+    key_pose_correction: bool = False
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        return tuple(n for _q, names in self.measure for n in names)
+
+
+def _database_semantics(path: Path, doc) -> DatabaseSemantics:
+    if doc is None:
+        return DatabaseSemantics()
+    if not isinstance(doc, dict) or set(doc) - {"examples", "measure", "key_pose_correction"}:
+        raise GestureError(f"{path}: database: expected a mapping of examples, measure, key_pose_correction")
+    examples = str(doc.get("examples", "variations"))
+    if examples not in EXAMPLE_KINDS:
+        raise GestureError(f"{path}: database.examples: unknown {examples!r}; known: {list(EXAMPLE_KINDS)}")
+    measure = []
+    for quantity, names in (doc.get("measure") or {}).items():
+        if quantity not in MEASURABLE:
+            raise GestureError(f"{path}: database.measure: unknown quantity {quantity!r}; "
+                               f"known: {sorted(MEASURABLE)}")
+        if not (isinstance(names, list) and len(names) == MEASURABLE[quantity]
+                and all(isinstance(n, str) and n for n in names)):
+            raise GestureError(f"{path}: database.measure.{quantity}: expected {MEASURABLE[quantity]} "
+                               f"parameter names")
+        measure.append((quantity, tuple(names)))
+    correction = doc.get("key_pose_correction", False)
+    if not isinstance(correction, bool):
+        raise GestureError(f"{path}: database.key_pose_correction: expected true or false")
+    return DatabaseSemantics(examples, tuple(measure), correction)
+
+
 @dataclass
 class KeyframeGesture:
     name: str
@@ -55,6 +106,7 @@ class KeyframeGesture:
     parameters: dict[str, Parameter] = field(default_factory=dict)
     one_hand: bool = False  # authored for the left arm; side < 0 plays it with the right
     derive: str | None = None  # name in DERIVATIONS: parameters computed from the given ones
+    database: DatabaseSemantics = DatabaseSemantics()   # the file's `database` key
 
     def resolve_params(self, params: dict | None) -> dict[str, float]:
         """Defaults filled in; unknown names, wrong types and out-of-range values rejected."""
@@ -320,7 +372,8 @@ def load_keyframe_gesture(path: str | Path, robot) -> KeyframeGesture:
         source=str(doc.get("source", "authored keyframes")), path=path, channels=channels,
         times_s=times, poses=poses, cycle=cycle, key_pose=int(doc.get("key_pose", 0)),
         hold_end=bool(doc.get("hold_end", False)), approach_s=float(doc.get("approach_s", 0.0)),
-        parameters=params, one_hand=one_hand, derive=derive)
+        parameters=params, one_hand=one_hand, derive=derive,
+        database=_database_semantics(path, doc.get("database")))
     # evaluate every pose once with defaults so a bad expression fails at load, not on stage
     defaults = gesture.resolve_params({})
     if derive:

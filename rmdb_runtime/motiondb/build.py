@@ -9,8 +9,9 @@ given, join as they are. File-name labels are only counted, never needed.
 
 Authored gestures: the keyframe files under database/gestures rendered with variations (a grid
 over the gesture's Table 3.2 parameters, else amplitude and timing), aligned by DTW; each
-example's parameter is measured at its key pose by forward kinematics (GAZE: where the eyes
-look; POINT, PUNCH: the hand's position; SHAKE_BOTH: the distance between the hands).
+example's parameter is measured at its key pose by forward kinematics, as the gesture file's
+`database` key declares (`keyframes.py`: where the eyes look, the hand's position, the distance
+between the hands); `examples: hand_grid` gestures get the hand put on a grid of points.
 Deterministic: files are taken in sorted order and nothing is random.
 """
 
@@ -27,12 +28,11 @@ from .store import GestureEntry, save_entry, write_provenance
 from ..motion.dtw import warp_to
 from .entry_check import KEY_FRAME_MAX_SHARE, EntryError, check_entry
 
-# POINT and PUNCH examples: the hand placed on a grid over thesis 4.2.1's target area (our axes:
+# `examples: hand_grid` gestures (POINT, PUNCH): the hand placed on a grid over thesis 4.2.1's target area (our axes:
 # x lateral, y up, z forward; see motiondb/grid_examples.py) at two depths around its 0.4 m
 HAND_GRID_X_M = (-0.1, 0.15, 0.4)
 HAND_GRID_Y_M = (0.3, 0.55, 0.8)
 HAND_GRID_Z_M = (0.3, 0.45)
-HAND_GESTURES = ("POINT", "PUNCH")
 FAR_M = 2.0              # the authored arm aims at a far point along the shoulder->target ray
 HAND_IK_ITERATIONS = 40
 MIN_EXAMPLES = 10
@@ -171,7 +171,7 @@ def build_captured(robot, spec, progress=print, checker=None) -> tuple[list[Gest
 
 
 def _variations(g) -> tuple[list[dict], tuple[str, ...]]:
-    """Parameter sets for the authored gesture g (POINT and PUNCH: `hand_examples`): a grid
+    """Parameter sets for the authored gesture g (`examples: hand_grid` ones: `hand_examples`): a grid
     over its Table 3.2 parameters, else over amplitude and timing; at least MIN_EXAMPLES.
     One-hand gestures are stored left-handed; synthesis mirrors them for the right."""
     params = {k: p for k, p in g.parameters.items() if k not in ("speed", "side", "repeats", "alpha", "amplitude")}
@@ -232,20 +232,25 @@ def hand_examples(robot, library, name: str, grid: np.ndarray):
     return ref, frames, combos
 
 
-def _measure(robot, name: str, q: np.ndarray) -> np.ndarray | None:
-    """Table 3.2 parameter of key poses (N, 42) by forward kinematics."""
+def measure(robot, quantity: str, q: np.ndarray) -> np.ndarray:
+    """(N, k) values of a MEASURABLE quantity (`keyframes.py`) at key poses q (N, 42), by FK."""
     from ..motion.gaze import gaze_direction
     from ..robot.kinematics import marker
 
-    if name == "GAZE":
+    if quantity == "gaze":
         return gaze_direction(robot, q)
-    if name == "POINT":          # the hand, and where the face looks (one-hand: left-handed)
-        return np.concatenate([marker(robot, q, "hand_l"), gaze_direction(robot, q)], axis=1)
-    if name == "PUNCH":
+    if quantity == "hand_l":         # one-hand gestures are stored left-handed
         return marker(robot, q, "hand_l")
-    if name == "SHAKE_BOTH":
+    if quantity == "hands_distance":
         return np.linalg.norm(marker(robot, q, "hand_l") - marker(robot, q, "hand_r"), axis=1)[:, None]
-    return None
+    raise ValueError(f"unknown quantity {quantity!r}")
+
+
+def measured_parameters(robot, g, q: np.ndarray) -> np.ndarray | None:
+    """The parameters gesture g's file declares (`database.measure`) at key poses q, or None."""
+    if not g.database.measure:
+        return None
+    return np.concatenate([measure(robot, quantity, q) for quantity, _names in g.database.measure], axis=1)
 
 
 def colliding_examples(robot, checker, channels: np.ndarray, frames: np.ndarray) -> np.ndarray:
@@ -264,7 +269,7 @@ def build_authored(robot, library, skip=(), progress=print, checker=None) -> tup
         if name in skip:
             continue
         g = library.keyframes[name]
-        if name in HAND_GESTURES:
+        if g.database.examples == "hand_grid":
             ref, frames, combos = hand_examples(robot, library, name, hand_grid())
             knob_names = ()
         else:
@@ -274,11 +279,10 @@ def build_authored(robot, library, skip=(), progress=print, checker=None) -> tup
             frames = np.array([warp_to(ref.positions, r.positions) for r in rendered])
         key = ref.key_frames[0] if ref.key_frames else stroke_start_frame(ref.positions)
         q = robot.full_frames(ref.channels, frames[:, key])
-        measured = _measure(robot, name, q)
+        measured = measured_parameters(robot, g, q)
         if measured is not None:
             params = measured
-            pnames = {"GAZE": ("phi", "theta"), "SHAKE_BOTH": ("l",),
-                      "POINT": ("x", "y", "z", "face_phi", "face_theta")}.get(name, ("x", "y", "z"))
+            pnames = g.database.parameter_names
         else:
             params = np.array([[c.get(k, np.nan) for k in knob_names] for c in combos]).reshape(len(combos), -1)
             pnames = tuple(f"variation_{k}" for k in knob_names)

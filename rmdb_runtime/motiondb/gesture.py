@@ -14,8 +14,8 @@ database measured (`synthesis.ExampleSet`):
                  waves in slightly different phase would flatten them; scaled about its first
                  frame by `amplitude`
 Then, beyond the thesis: one-hand gestures are mirrored onto the hand on the target's side (the
-database stores them left-handed); POINT and PUNCH get the key-pose correction of
-`key_pose.py` when configured; `repeats` re-tiles the repeated cycle; `speed` resamples in
+database stores them left-handed); gestures whose file declares `key_pose_correction` (POINT,
+PUNCH) get the key-pose correction of `key_pose.py` (`gestures.correction` can choose others); `repeats` re-tiles the repeated cycle; `speed` resamples in
 time, slowed further where a channel's velocity limit requires it; every frame is clipped to
 the joint limits.
 """
@@ -40,7 +40,7 @@ VELOCITY_MARGIN = 0.95     # slow a resampled gesture until every channel is und
 
 @dataclass(frozen=True)
 class SynthesisOptions:
-    correction: frozenset = frozenset({"POINT", "PUNCH"})   # gestures that get the key-pose IK
+    correction: frozenset | None = None   # gestures that get the key-pose IK; None: as their files declare
     c_steps2: float | None = None                            # Welsch c; None: synthesis default
 
 
@@ -84,6 +84,13 @@ class DatabaseGesture:
             self._shoulder = marker(robot, robot.neutral[None], "shoulder_l")[0]
             hands = entry.params[:, [names.index(p) for p in HAND_TARGET]]
             self._reach_m = float(np.linalg.norm(hands - self._shoulder, axis=1).max())
+
+    @property
+    def corrected(self) -> bool:
+        """Whether the key-pose IK follows the blend: configured, else the gesture file's say."""
+        if self.options.correction is None:
+            return self.spec.database.key_pose_correction
+        return self.name in self.options.correction
 
     def resolve_params(self, params):
         return self.spec.resolve_params(params)
@@ -133,7 +140,7 @@ class DatabaseGesture:
         if not self._dims and "amplitude" in given:
             a = given["amplitude"] / self.parameters["amplitude"].default
             frames = frames[0] + a * (frames - frames[0])
-        if self._hand and self.name in self.options.correction:
+        if self._hand and self.corrected:
             hand = self._target(given)[[self._keys.index(p) for p in HAND_TARGET]]
             frames = correct_key_pose(robot, frames[None], self._ch, e.key_frame, hand[None])[0]
         return frames

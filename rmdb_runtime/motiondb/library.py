@@ -127,4 +127,5 @@ def library_from_config(cfg, robot, rate_hz: float | None = None, database: str 
 
     return GestureLibrary(robot, cfg.gestures_directory, cfg.executor.rate_hz if rate_hz is None else rate_hz,
                           database or cfg.gestures_database,
-                          SynthesisOptions(correction=frozenset(cfg.gesture_correction)), SelfCollisionChecker(robot))
+                          SynthesisOptions(correction=None if cfg.gesture_correction is None
+                                           else frozenset(cfg.gesture_correction)), SelfCollisionChecker(robot))
