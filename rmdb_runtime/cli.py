@@ -31,6 +31,7 @@ import sys
 from pathlib import Path
 
 from .errors import RmdbError
+from .paths import shipped
 
 EXIT_FAILED, EXIT_USAGE, EXIT_NO_DAEMON = 1, 2, 3
 LOG_FORMAT = "%(asctime)s %(levelname)-7s %(name)s: %(message)s"
@@ -679,7 +680,7 @@ def build_parser() -> argparse.ArgumentParser:
     dbb.add_argument("--data", default=str(Path(os.environ.get(
         "RMDB_SHARED_DATA", Path(__file__).resolve().parents[1].parent / "shared" / "data"))),
         help="the root the build specification's capture paths are relative to (default: ../shared/data)")
-    dbb.add_argument("--config", dest="build_spec", default=str(Path(__file__).resolve().parents[1] / "database"
+    dbb.add_argument("--config", dest="build_spec", default=str(shipped("database")
                                                                 / "build.yaml"),
                      help="build specification: captures, captured gestures, references (default: database/build.yaml)")
     dbb.add_argument("--json", nargs="?", const="-", metavar="OUT")

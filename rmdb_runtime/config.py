@@ -12,11 +12,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .errors import ConfigError
+from .paths import shipped
 from .daemon.executor import LAYER_PARTS, ExecutorConfig
 from .yamlio import MAX_YAML_BYTES, YamlDocument, format_key_path, load_strict_yaml
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_CONFIG = REPO_ROOT / "config.yaml"
+DEFAULT_CONFIG = shipped("config.yaml")   # the checkout's, or the wheel's packaged copy
 
 MAX_CONFIG_BYTES = MAX_YAML_BYTES   # a config is a few KB; more is a mistake or an attack
 DRIVERS = ("mock", "can", "serial")

@@ -38,7 +38,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-REPO = Path(__file__).resolve().parents[2]
+from ..paths import data_directory
+
+REPO = data_directory()   # config.yaml, database/ and rules/: the checkout's or the wheel's
 SENTENCES = [
     "Hello", "What is your name?", "My name is Ken", "Where is the bathroom?", "Where is the exit?",
     "How old are you?", "Thank you", "Goodbye", "Are you a robot?", "Nice to meet you",

@@ -12,9 +12,10 @@ from pathlib import Path
 import numpy as np
 
 from ..motiondb.store import load_database
+from ..paths import shipped
 from ..motion.synthesis import ExampleSet
 
-DEFAULT_DB = Path(__file__).resolve().parents[2] / "database" / "motion"
+DEFAULT_DB = shipped("database/motion")
 MODEL_DOF = 26
 
 

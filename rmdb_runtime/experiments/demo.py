@@ -19,6 +19,7 @@ import numpy as np
 from ..atomic import atomic_write_text
 from ..config import load_config
 from ..errors import RmdbError
+from ..paths import shipped
 from .report import response_s
 from .scenario import Scenario, load_scenario
 
@@ -28,7 +29,7 @@ SYSTEMS = {   # thesis chapter 6: (un)interruptible x (non-)parametric
     "UI+P": {"interruptible": False, "parametric": True},
     "I+P": {"interruptible": True, "parametric": True},
 }
-DEFAULT_SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "reception.yaml"
+DEFAULT_SCENARIO = shipped("scenarios/reception.yaml")
 
 
 def configure_demo(config_path, system: str | None, out_dir: Path, sock_dir: Path):

@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import DescriptionError
+from ..paths import shipped
 from ..yamlio import read_yaml
 
 BODY_PARTS = ("face", "neck", "torso", "arm_l", "arm_r", "hand_l", "hand_r")
@@ -264,4 +265,4 @@ def load_description(path: str | Path) -> RobotDescription:
     return desc
 
 
-DEFAULT_DESCRIPTION = Path(__file__).resolve().parents[2] / "database" / "robot.yaml"
+DEFAULT_DESCRIPTION = shipped("database/robot.yaml")
