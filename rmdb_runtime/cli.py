@@ -183,7 +183,7 @@ def cmd_rules(args) -> int:
     else:
         for name in report["rules"]:
             print(f"ok    {name}")
-        for path, err in report["errors"].items():
+        for err in report["errors"].values():
             print(f"error {err}")
         for name, found in powers.items():
             for what in found:

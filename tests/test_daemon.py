@@ -6,14 +6,13 @@ import signal
 import socket
 import stat
 import subprocess
-import sys
 import time
 
 import numpy as np
 
 from rmdb_runtime.daemon.control import request
 
-from conftest import REPO, rmdb, write_config
+from conftest import rmdb, write_config
 
 
 def test_cli_without_a_daemon_fails_with_a_clear_message(tmp_path):

@@ -108,7 +108,6 @@ def test_config_selects_the_database_or_keyframes_only(robot, tmp_path):
 
 
 def test_the_daemon_points_from_the_database_and_the_mock_hand_arrives(daemon, robot):
-    import json
 
     from conftest import rmdb
 

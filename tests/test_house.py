@@ -174,7 +174,7 @@ def test_allowed_upward_arrows_are_still_needed():
 def test_each_package_init_says_in_one_line_what_lives_there():
     """A one-line docstring, or a one-line summary then a blank line and the details."""
     bad = []
-    for m, path in MODULES.items():
+    for path in MODULES.values():
         if path.name != "__init__.py":
             continue
         doc = ast.get_docstring(ast.parse(path.read_text()))

@@ -78,7 +78,7 @@ def test_a_daemon_with_a_stalling_rule_keeps_answering_and_stops_on_sigterm(tmp_
     try:
         before = request(sock, "status")["result"]
         records = []
-        for i, sentence in enumerate(["what is your name", "how old are you", "hello", "goodbye"]):
+        for sentence in ["what is your name", "how old are you", "hello", "goodbye"]:
             t = threading.Thread(target=lambda s=sentence: records.append(
                 request(sock, "hear", {"sentence": s, "speaker_at": [0.3, 1.2, 1.5]}, timeout_s=60)))
             t.start()

@@ -12,7 +12,7 @@ from rmdb_runtime.daemon.executor import Executor, ExecutorConfig
 from rmdb_runtime.motiondb.library import GestureLibrary
 from rmdb_runtime.motion.planning.transition import TransitionPlanner
 
-from conftest import REPO, random_poses
+from conftest import REPO
 
 
 @pytest.fixture(scope="module")

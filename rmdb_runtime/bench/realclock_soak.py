@@ -23,7 +23,6 @@ error code, tick lateness and missed ticks, RSS over time, faults injected.
 from __future__ import annotations
 
 import json
-import os
 import random
 import shutil
 import signal

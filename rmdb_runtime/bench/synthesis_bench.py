@@ -7,7 +7,6 @@ declared range."""
 from __future__ import annotations
 
 import time
-from pathlib import Path
 
 import numpy as np
 

@@ -63,7 +63,7 @@ def run(trials: int = 100, seed: int = 0, ompl: bool = True, config_path=None) -
     def record(frames, marks):
         executed_frames.append(frames)
         bounds = [m[0] for m in marks[1:]] + [len(frames)]
-        for ((start, h), (prev_start, prev_h)), nxt in zip(zip(marks[1:], marks[:-1]), bounds[1:]):
+        for ((start, h), _prev), nxt in zip(zip(marks[1:], marks[:-1]), bounds[1:]):
             n = h.blend_frames
             completed = start + n <= nxt  # not itself interrupted before reaching B
             b_full, k1, tr = full_trajectory(robot, lib, h.trajectory.name, h.trajectory.params)
