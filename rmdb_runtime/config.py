@@ -18,8 +18,7 @@ from .errors import ConfigError
 from .schema import Invalid, parse, setting
 from .yamlio import MAX_YAML_BYTES, YamlDocument, format_key_path, load_strict_yaml
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_CONFIG = REPO_ROOT / "config.yaml"
+DEFAULT_CONFIG = shipped("config.yaml")   # the checkout's, or the wheel's packaged copy
 
 MAX_CONFIG_BYTES = MAX_YAML_BYTES   # a config is a few KB; more is a mistake or an attack
 LOG_LEVELS = ("DEBUG", "INFO", "WARNING", "ERROR")
@@ -112,8 +111,9 @@ class ControlConfig:
 class GesturesConfig:
     directory: Path = setting(Path("database/gestures"), "gesture declarations and keyframes")
     database: Path | None = setting(Path("database/motion"), "the motion database; null: keyframes only")
-    correction: tuple[str, ...] = setting(("POINT", "PUNCH"), "gestures with key-pose IK after the blend",
-                                          item="a gesture name", upper=True)
+    correction: tuple[str, ...] | None = setting(None, "gestures with key-pose IK after the blend; "
+                                                 "null: as the gesture files declare",
+                                                 item="a gesture name", upper=True)
 
 
 @dataclass(frozen=True)
@@ -230,7 +230,7 @@ class Config:
     control: ControlConfig
     gestures_directory: Path
     gestures_database: Path | None = None
-    gesture_correction: tuple[str, ...] = ("POINT", "PUNCH")
+    gesture_correction: tuple[str, ...] | None = None   # None: the gesture files' database.key_pose_correction
     log_level: str = "INFO"
     kv: KVConfig = field(default_factory=KVConfig)
     rules: RulesConfig = field(default_factory=RulesConfig)

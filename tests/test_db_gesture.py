@@ -108,7 +108,6 @@ def test_config_selects_the_database_or_keyframes_only(robot, tmp_path):
 
 
 def test_the_daemon_points_from_the_database_and_the_mock_hand_arrives(daemon, robot):
-    import json
 
     from conftest import rmdb
 
@@ -161,7 +160,7 @@ def test_a_self_colliding_database_synthesis_is_replaced_by_the_keyframes_or_ref
 
 
 def test_pointing_with_a_face_direction_turns_the_head_there_on_either_side(robot, lib):
-    from rmdb_runtime.bench.precision_bench import gaze_direction
+    from rmdb_runtime.motion.gaze import gaze_direction
 
     for p in ({"x": 0.3, "y": 0.4, "z": 0.5, "phi": -0.2, "theta": -0.3},
               {"x": -0.3, "y": 0.4, "z": 0.5, "phi": -0.5, "theta": 0.2}):

@@ -13,7 +13,7 @@ from rmdb_runtime.daemon.planners import InlinePlanner, ProcessPlanner, ThreadPl
 from rmdb_runtime.motiondb.library import GestureLibrary
 from rmdb_runtime.motion.planning.transition import TransitionPlanner
 
-from conftest import REPO, random_poses
+from conftest import REPO
 
 
 @pytest.fixture(scope="module")

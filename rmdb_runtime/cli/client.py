@@ -136,7 +136,7 @@ def cmd_rules_status(args) -> int:
     budget = st.get("budget", {})
     print(f"{len(st['rules'])} rules loaded (generation {st.get('generation')}), "
           f"{len(st.get('errors', {}))} files with errors")
-    for path, err in st.get("errors", {}).items():
+    for err in st.get("errors", {}).values():
         print(f"error {err}")
     if budget:
         print(f"budget {budget.get('budget_s')} s per event, {budget.get('rule_budget_s')} s per rule; "

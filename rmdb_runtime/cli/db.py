@@ -10,13 +10,14 @@ import sys
 import time
 from pathlib import Path
 
+from ..paths import shipped
 from ..errors import RmdbError
 from .options import load_config
 from .output import add_json_option, emit_json
 
 REPO = Path(__file__).resolve().parents[2]
 SHARED_DATA = Path(os.environ.get("RMDB_SHARED_DATA", REPO.parent / "shared" / "data"))
-BUILD_SPEC = REPO / "database" / "build.yaml"
+BUILD_SPEC = shipped("database") / "build.yaml"   # the checkout's, or the wheel's packaged copy
 QUERY_METHODS = ("bomf", "matchweb-p", "matchweb-f", "bof-p")   # retrieval.METHODS (a test keeps them equal)
 
 _PERSON_RANGE = re.compile(r"^p(\d+)-p?(\d+)$", re.IGNORECASE)

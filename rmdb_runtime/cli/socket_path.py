@@ -12,10 +12,11 @@ from pathlib import Path
 
 from ..client import DEFAULT_SOCKET_PATH
 from ..errors import ConfigError
+from ..paths import shipped
 from .options import config_path
 
 # config.DEFAULT_CONFIG, named here without importing config.py (a test keeps them equal)
-SHIPPED_CONFIG = Path(__file__).resolve().parents[2] / "config.yaml"
+SHIPPED_CONFIG = shipped("config.yaml")
 
 
 def expand_path(base: Path, text: str) -> Path:

@@ -19,6 +19,7 @@ import numpy as np
 from ..atomic import atomic_write_text
 from ..config import load_config
 from ..errors import RmdbError
+from ..paths import shipped
 from .report import response_s
 from .scenario import Scenario, load_scenario
 
@@ -28,10 +29,10 @@ SYSTEMS = {   # thesis chapter 6: (un)interruptible x (non-)parametric
     "UI+P": {"interruptible": False, "parametric": True},
     "I+P": {"interruptible": True, "parametric": True},
 }
-DEFAULT_SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "reception.yaml"
+DEFAULT_SCENARIO = shipped("scenarios/reception.yaml")
 
 
-def _configure(config_path, system: str | None, out_dir: Path, sock_dir: Path):
+def configure_demo(config_path, system: str | None, out_dir: Path, sock_dir: Path):
     """The config at `config_path` as the demo runs it: virtual clock, mock robot, no sensors."""
     cfg = load_config(config_path)
     executor, rules = cfg.executor, cfg.rules
@@ -57,7 +58,7 @@ async def _run(scenario: Scenario, cfg, speed: float | None, echo, system: str) 
     if cfg.interactions_path.exists():
         cfg.interactions_path.unlink()
     rt = Runtime(cfg, clock_speed=speed)
-    if not isinstance(rt.driver, MockDriver):   # _configure chose it: its recording feeds the plots
+    if not isinstance(rt.driver, MockDriver):   # configure_demo chose it: its recording feeds the plots
         raise RmdbError(f"the demo runs on the mock driver, not {type(rt.driver).__name__}")
     records: list[dict] = []
     clock0 = {"t0": 0.0}
@@ -136,7 +137,7 @@ def run_demo(scenario_path=None, config_path=None, speed: float | None = None, o
     out = Path(out_dir) if out_dir else Path(f"demo-report-{scenario.name}")
     out.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="rmdb-demo-") as sock_dir:
-        cfg = _configure(config_path, system, out, Path(sock_dir))
+        cfg = configure_demo(config_path, system, out, Path(sock_dir))
         if echo:
             echo(f"== scenario {scenario.name}: {scenario.description} ({system}, "
                  f"{'as fast as possible' if not speed else f'{speed:g}x real time'})")

@@ -7,13 +7,7 @@ from pathlib import Path
 import numpy as np
 
 
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
+from ..extras import pyplot, require
 
 
 def plot_transition(out_png, a: str = "FLEX_MUSCLE", b: str = "SPREAD_BOTH", at_s: float = 1.0,
@@ -21,7 +15,8 @@ def plot_transition(out_png, a: str = "FLEX_MUSCLE", b: str = "SPREAD_BOTH", at_
     """Fig. 4.19: right- and left-hand speed through an interruption of A by B, ours against
     the direct-connection, linear-interpolation and plain Motion Graph baselines (4.3.2)."""
     from ..atomic import atomic_open
-    from ..bench.transitions_bench import RATE_HZ, _baselines, _full_traj, _hands, _Trial
+    from .transition_trial import (RATE_HZ, InterruptionTrial, baseline_connections, full_trajectory,
+                                   hand_positions_lr)
     from ..config import load_config
     from ..motiondb.library import library_from_config
     from ..motion.planning.transition import TransitionPlanner
@@ -34,17 +29,17 @@ def plot_transition(out_png, a: str = "FLEX_MUSCLE", b: str = "SPREAD_BOTH", at_
     lib = library_from_config(cfg, robot, RATE_HZ)
     planner = TransitionPlanner(robot, checker, RATE_HZ, cfg.transition)
     at = max(1, int(round(at_s * RATE_HZ)))
-    frames, marks, ex = _Trial(robot, lib, planner).run([(a, {}, at), (b, {}, None)])
+    frames, marks, ex = InterruptionTrial(robot, lib, planner).run([(a, {}, at), (b, {}, None)])
     start, h = marks[1]
-    b_full, k1, _ = _full_traj(robot, lib, b, {})
+    b_full, k1, _ = full_trajectory(robot, lib, b, {})
     curves = {"proposed (" + str(h.transition) + ")": frames[max(0, start - 3):start + h.blend_frames + 6]}
-    curves.update(_baselines(robot, frames[:start + 1], start - 1, b_full, k1, h.blend_frames))
-    plt = _pyplot()
+    curves.update(baseline_connections(robot, frames[:start + 1], start - 1, b_full, k1, h.blend_frames))
+    plt = pyplot()
     fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
     for side, ax in zip(("left", "right"), axes):
         j = 0 if side == "left" else 1
         for label, f in curves.items():
-            hand = _hands(robot, f)[:, j]
+            hand = hand_positions_lr(robot, f)[:, j]
             speed = np.linalg.norm(np.diff(hand, axis=0), axis=1) * RATE_HZ
             t = (np.arange(speed.size) - 3) / RATE_HZ
             ax.plot(t, speed, label=label, lw=2 if label.startswith("proposed") else 1)
@@ -71,7 +66,7 @@ def demo_plots(out_dir, records: list[dict], recording: dict, robot, t0: float, 
     from ..robot.kinematics import marker
 
     out_dir = Path(out_dir)
-    plt = _pyplot()
+    plt = pyplot()
     files = []
 
     def save(fig, name):
@@ -133,11 +128,12 @@ def demo_plots(out_dir, records: list[dict], recording: dict, robot, t0: float, 
 
 def robot_gif(path, robot, t_s: np.ndarray, q: np.ndarray, fps: float = 5.0, max_frames: int = 200) -> str:
     """The robot model (capsule links) from the front and from the side, as an animated GIF."""
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    animation = require("matplotlib.animation", "plotting")
+    FuncAnimation, PillowWriter = animation.FuncAnimation, animation.PillowWriter
 
     from ..robot.kinematics import capsule_segments
 
-    plt = _pyplot()
+    plt = pyplot()
     times = np.arange(t_s[0], t_s[-1], 1.0 / fps)[:max_frames]
     idx = np.clip(np.searchsorted(t_s, times), 0, len(t_s) - 1)
     segs = capsule_segments(robot, q[idx])                      # (F, L, 2, 3)
@@ -178,9 +174,10 @@ def plot_coverage(out_png, gesture: str = "POINT", n: int = 9, samples: int = 10
     targets, with the n database examples' own parameters (white circles). No key-pose
     correction: this is what the blend of eq. 3.10 alone reaches."""
     from ..atomic import atomic_open
-    from ..bench import precision_bench as pb
     from ..config import load_config
+    from ..motiondb.grid_examples import GAZE_AREA, POINT_AREA, gaze_examples, point_examples
     from ..motiondb.library import GestureLibrary
+    from ..motion.gaze import gaze_direction
     from ..motion.key_pose import hand_positions
     from ..robot import load_description
 
@@ -189,8 +186,8 @@ def plot_coverage(out_png, gesture: str = "POINT", n: int = 9, samples: int = 10
     lib = GestureLibrary(robot, cfg.gestures_directory, cfg.executor.rate_hz)
     rng = np.random.default_rng(seed)
     if gesture.upper() == "POINT":
-        ex, _grid = pb._point_examples(robot, lib, n)
-        area = pb.POINT_AREA
+        ex, _grid = point_examples(robot, lib, n)
+        area = POINT_AREA
         targets = np.column_stack([rng.uniform(*area["x"], samples), rng.uniform(*area["y"], samples),
                                    np.full(samples, area["z"])])
         synth = np.array([ex.synthesize(t)[ex.key_frame] for t in targets])
@@ -199,15 +196,15 @@ def plot_coverage(out_png, gesture: str = "POINT", n: int = 9, samples: int = 10
         examples, labels, scale = ex.params[:, :2], ("x (lateral) [mm]", "y (height) [mm]"), 1000.0
         err = np.linalg.norm(hands - targets, axis=1)
     else:
-        ex = pb._gaze_examples(robot, lib, n)
-        area = pb.GAZE_AREA
+        ex = gaze_examples(robot, lib, n)
+        area = GAZE_AREA
         targets = np.column_stack([rng.uniform(*area["phi"], samples), rng.uniform(*area["theta"], samples)])
         poses = np.array([ex.synthesize(t)[0] for t in targets])
         q = robot.full_frames(ex.channels, poses)
-        got = pb.gaze_direction(robot, q)
+        got = gaze_direction(robot, q)
         examples, labels, scale = ex.params, ("phi [rad]", "theta [rad]"), 1.0
         err = np.linalg.norm(got - targets, axis=1)
-    plt = _pyplot()
+    plt = pyplot()
     fig, ax = plt.subplots(figsize=(5.2, 5.6))
     ax.plot(got[:, 0] * scale, got[:, 1] * scale, "+", ms=4, color="tab:blue", label="synthesised")
     ax.plot(examples[:, 0] * scale, examples[:, 1] * scale, "o", ms=11, mfc="white", mec="k",
@@ -240,7 +237,7 @@ def plot_scalogram(capture: str, out_png: str) -> dict:
     a = 0 if a_s is None else int(a_s * seq.rate_hz)
     b = seq.n_frames if b_s is None else int(b_s * seq.rate_hz)
     spec = spec[a:b]
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
     f = cfg.frequencies_hz
     t = (a + np.arange(len(spec))) / seq.rate_hz
@@ -281,7 +278,7 @@ def plot_histogram(capture: str, codebook: str | None, data: str | None, out_png
     a = 0 if a_s is None else int(a_s * seq.rate_hz)
     b = seq.n_frames if b_s is None else int(b_s * seq.rate_hz)
     h = pyramid_histograms(cumulative_weights(bag.weights(feat[a:b])), np.array([0]), np.array([b - a]), 0)[0]
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(bag.factors), figsize=(2.0 * len(bag.factors) + 2, 2.8), sharey=True)
     axes = np.atleast_1d(axes)
     for ax, fac, off in zip(axes, bag.factors, bag.offsets):
