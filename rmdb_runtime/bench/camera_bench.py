@@ -71,13 +71,13 @@ async def _measure(seconds: float, config_path, photo: Path) -> dict:
     while elapsed < seconds:
         on = not on
         if on:
-            cam_task = asyncio.ensure_future(watcher.run())
+            cam_task = asyncio.create_task(watcher.run())
             while watcher.frames == 0:          # the worker is up and delivering
                 await asyncio.sleep(0.05)
         on_flag["on"] = on
         n0, m0 = ex.stats.n, ex.stats.missed
-        run = asyncio.ensure_future(ex.run())
-        intr = asyncio.ensure_future(interrupter(ex, library, 0.5, clock))
+        run = asyncio.create_task(ex.run())
+        intr = asyncio.create_task(interrupter(ex, library, 0.5, clock))
         t0 = time.monotonic()
         await asyncio.sleep(SEGMENT_S)
         if on:

@@ -116,8 +116,8 @@ async def _measure(seconds: float, config_path) -> dict:
         seg = min(SEGMENT_S, seconds - elapsed)
         bare_missed = await _bare_segment(clock, period, seg, bare_late, bare_missed)
         n0, m0 = ex.stats.n, ex.stats.missed
-        run = asyncio.ensure_future(ex.run())
-        intr = asyncio.ensure_future(interrupter(ex, library, 0.5, clock))
+        run = asyncio.create_task(ex.run())
+        intr = asyncio.create_task(interrupter(ex, library, 0.5, clock))
         await asyncio.sleep(seg)
         intr.cancel()
         run.cancel()
