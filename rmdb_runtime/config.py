@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Mapping
 
 from .errors import ConfigError
+from .paths import shipped
 from .schema import Invalid, parse, setting
 from .yamlio import MAX_YAML_BYTES, YamlDocument, format_key_path, load_strict_yaml
 
