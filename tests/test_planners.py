@@ -65,3 +65,48 @@ def test_the_virtual_clock_plans_inline_and_blend_means_no_planner(robot, checke
     assert isinstance(make_planner("inline", robot, checker, 30.0, None), InlinePlanner)
     with pytest.raises(ValueError, match="unknown"):
         make_planner("quantum", robot, checker, 30.0, None)
+
+
+def test_gestures_asked_for_faster_than_plans_land_still_move_and_the_latest_plays(robot, checker, transition):
+    """A client streaming gestures at 30 Hz (one per tick): the plan in flight lands and the
+    newest request is planned next, instead of each request replacing the last forever."""
+    import asyncio
+
+    from rmdb_runtime.clock import VirtualClock
+    from rmdb_runtime.config import ExecutorConfig
+    from rmdb_runtime.daemon.executor import Executor
+    from rmdb_runtime.drivers import make_driver
+    from rmdb_runtime.motiondb.library import GestureLibrary
+
+    from conftest import REPO
+
+    lib = GestureLibrary(robot, REPO / "database" / "gestures", 30.0)
+    names = ["YES", "NO", "BOW", "SPREAD_BOTH", "FLEX_MUSCLE"]
+
+    async def main():
+        clock = VirtualClock()
+        driver = make_driver("mock", robot, {}, clock=clock)
+        driver.open()
+        thread = ThreadPlanner(transition)
+        ex = Executor(robot, driver, clock, ExecutorConfig(planner="thread"), thread)
+        handles = []
+        try:
+            for k in range(60):                        # a new gesture every tick for 2 s
+                handles.append(ex.play(lib.synthesize(names[k % len(names)])))
+                ex.tick()
+                await asyncio.sleep(0.005)              # the planner thread gets to work
+            last = handles[-1]
+            for _ in range(300):
+                ex.tick()
+                await asyncio.sleep(0.001)
+                if last.started_tick is not None:
+                    break
+        finally:
+            thread.close()
+        return ex, handles
+
+    ex, handles = asyncio.run(main())
+    started = [h for h in handles if h.started_tick is not None]
+    assert sum(ex.stats.transitions.values()) >= 5         # motion started again and again
+    assert handles[-1].started_tick is not None            # and the newest request plays
+    assert len(started) >= 5

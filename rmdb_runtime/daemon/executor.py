@@ -144,6 +144,7 @@ class _Layer:
         self.releases: list[_Release] = []
         self.queue: list[tuple[PlayHandle, Trajectory]] = []
         self.pending: "_Pending | None" = None
+        self.next: tuple[PlayHandle, Trajectory] | None = None  # asked for while a plan was in flight
 
 
 class _Pending:
@@ -304,7 +305,9 @@ class Executor:
                 handle._finish(outcome)
             if lay.pending is not None:
                 lay.pending.handle._finish(outcome)
-            lay.track, lay.releases, lay.queue, lay.pending = None, [], [], None
+            if lay.next is not None:
+                lay.next[0]._finish(outcome)
+            lay.track, lay.releases, lay.queue, lay.pending, lay.next = None, [], [], None, None
 
     def stop(self, reason: str = "stop command", sticky: bool = True) -> None:
         """Immediate safe hold at the current commanded pose; always accepted. A sticky hold
@@ -422,9 +425,23 @@ class Executor:
     # ---- internals ---------------------------------------------------------------------------
     def _start(self, lay: _Layer, handle: PlayHandle, traj: Trajectory) -> None:
         if self.planner is not None and lay.name == "gesture" and traj.approach_s <= 0:
+            if lay.pending is not None and not lay.pending.stopping:
+                # latest wins, but the plan in flight still lands: requests coming faster than
+                # a plan takes would otherwise replace each other and nothing would ever move
+                if lay.next is not None:
+                    lay.next[0]._finish("interrupted")
+                lay.next = (handle, traj)
+                return
             self._request_transition(lay, handle, traj)
         else:
             self._start_blend(lay, handle, traj)
+
+    def _start_next(self, lay: _Layer) -> None:
+        """Plan what was asked for while the last plan was in flight, from where we are now."""
+        if lay.next is not None:
+            handle, traj = lay.next
+            lay.next = None
+            self._request_transition(lay, handle, traj)
 
     def _start_blend(self, lay: _Layer, handle: PlayHandle, traj: Trajectory) -> None:
         m = min(self.config.blend_frames, traj.n_frames)
@@ -545,6 +562,7 @@ class Executor:
                 return
             self.stats.request_to_start_ticks.append(self.tick_index - pend.handle._request_tick)
             self._install(lay, pend.handle, pend.traj, pend.channels, pend.b_frames, plan)
+            self._start_next(lay)
             return
         if not pend.stopping:
             # budget exceeded: ease to a stop along the current motion (collision-free: it is
@@ -557,7 +575,11 @@ class Executor:
         stopped = lay.track is None or lay.track.finished
         if pend.future.done() and stopped:
             lay.pending = None  # the held stop pose stays on the layer until the new plan lands
-            self._request_transition(lay, pend.handle, pend.traj)
+            if lay.next is not None:  # a newer request replaces the one that was late
+                pend.handle._finish("interrupted")
+                self._start_next(lay)
+            else:
+                self._request_transition(lay, pend.handle, pend.traj)
 
     def _ease_to_stop(self, lay: _Layer) -> None:
         tr = lay.track
