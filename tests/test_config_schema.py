@@ -49,7 +49,7 @@ def test_a_config_without_settings_loads_the_dataclass_defaults(tmp_path):
     for backend in BACKENDS:
         assert cfg.driver_options[backend] == options_class(backend)()
     assert cfg.gestures_directory == tmp_path / "database" / "gestures"
-    assert cfg.gesture_correction == ("POINT", "PUNCH") and cfg.log_level == "INFO"
+    assert cfg.gesture_correction is None and cfg.log_level == "INFO"   # None: as the gesture files declare
 
 
 def test_every_setting_has_a_doc_and_appears_in_the_shipped_config_yaml():
