@@ -24,6 +24,8 @@ import types
 import typing
 from pathlib import Path
 
+from .paths import data_directory
+
 MISSING = dataclasses.MISSING
 
 
@@ -79,7 +81,9 @@ def is_section(tp) -> bool:
 
 def parse(cls, block, keys: tuple = (), base: Path | None = None):
     """An instance of section `cls` from the mapping `block` (None: every default). Path
-    fields are expanded (~, $VARS) and, when relative, resolved against `base` if given."""
+    fields are expanded (~, $VARS) and, when relative, resolved against `base` if given; a
+    relative default (database/..., rules) names a shipped file, so it resolves against the
+    shipped data directory, wherever the config file lives."""
     if block is None:
         block = {}
     if not isinstance(block, dict):
@@ -100,7 +104,8 @@ def parse(cls, block, keys: tuple = (), base: Path | None = None):
             default = default_of(f)
             if default is MISSING:
                 raise Invalid(sub, "missing")
-            values[f.name] = _value(tp, default, sub, f.metadata, base) if _is_path(tp) else default
+            values[f.name] = _value(tp, default, sub, f.metadata, data_directory()) \
+                if _is_path(tp) else default
     return cls(**values)
 
 

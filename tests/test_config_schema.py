@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from rmdb_runtime.clock import VirtualClock
+from rmdb_runtime.paths import data_directory
 from rmdb_runtime.config import (DEFAULT_CONFIG, LAYER_NAMES, SECTIONS, ExecutorConfig,
                                  TransitionSettings, load_config)
 from rmdb_runtime.daemon.executor import LAYER_PARTS
@@ -43,12 +44,13 @@ def test_a_config_without_settings_loads_the_dataclass_defaults(tmp_path):
     assert cfg.transition == TransitionSettings().planner_config()
     for section in ("control", "kv", "rules", "speech", "gaze", "tts", "camera"):
         cls = SECTIONS[section]
-        expected = {f.name: _resolved(default_of(f), tmp_path) for f, _ in fields_of(cls)}
+        # a relative default names a shipped file: it resolves against the shipped data directory
+        expected = {f.name: _resolved(default_of(f), data_directory()) for f, _ in fields_of(cls)}
         assert dataclasses.asdict(getattr(cfg, section)) == expected, section
     assert cfg.driver_name == "mock"
     for backend in BACKENDS:
         assert cfg.driver_options[backend] == options_class(backend)()
-    assert cfg.gestures_directory == tmp_path / "database" / "gestures"
+    assert cfg.gestures_directory == data_directory() / "database" / "gestures"
     assert cfg.gesture_correction is None and cfg.log_level == "INFO"   # None: as the gesture files declare
 
 
@@ -124,3 +126,14 @@ def test_reconnect_backoff_follows_the_injected_virtual_clock(robot):
     asyncio.run(clock.advance(0.01))
     assert d.write(robot.neutral) and d.health().reconnects == 1 and d.state == "ok"
     d.close()
+
+
+def test_a_partial_config_elsewhere_finds_the_shipped_files_for_what_it_leaves_out(tmp_path):
+    from rmdb_runtime.paths import shipped
+
+    cfg_path = tmp_path / "lab.yaml"
+    cfg_path.write_text("control:\n  socket_path: lab.sock\n")
+    cfg = load_config(cfg_path)
+    assert cfg.robot_description == shipped("database/robot.yaml").resolve()
+    assert cfg.rules.directory == shipped("rules").resolve()
+    assert cfg.control.socket_path == (tmp_path / "lab.sock").resolve()   # written: the file's dir
