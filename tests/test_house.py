@@ -19,17 +19,20 @@ LAYERS = ["ground", "config", "robot", "drivers", "kv", "motion", "motiondb", "i
           "sensors", "daemon", "experiments", "bench", "cli"]
 # top-level modules that are not a layer of their own
 GROUND_FLOOR = {"errors", "atomic", "yamlio", "clock", "progress", "schema", "bounded", "wire",
-                "paths", "extras"}
+                "client", "paths", "extras"}
 LAYER_OF_TOP = {"rules": "interaction"}   # rmdb_runtime.rules: the rule files' import of interaction.rules
 
-# (importer, imported) arrows that point up, each with the reason it is needed
-CONFIG_BRANCH = ("config.py is being rewritten as frozen dataclasses on its own branch (issue 14), "
-                 "which moves ExecutorConfig and the planner/keyword checks down; drop this then")
+# (importer, imported) arrows that point up, each with the reason it is needed; all of them
+# are imports inside load_config (nothing heavy is imported with the module itself)
 ALLOWED_UPWARD: dict[tuple[str, str], str] = {
-    ("rmdb_runtime.config", "rmdb_runtime.daemon.executor"): CONFIG_BRANCH,
-    ("rmdb_runtime.config", "rmdb_runtime.motion.planning.rrt"): CONFIG_BRANCH,
-    ("rmdb_runtime.config", "rmdb_runtime.motion.planning.transition"): CONFIG_BRANCH,
-    ("rmdb_runtime.config", "rmdb_runtime.interaction.keywords"): CONFIG_BRANCH,
+    ("rmdb_runtime.config", "rmdb_runtime.drivers"):
+        "DESIGN: each driver declares its own options class; the driver.<name> schema is derived from it",
+    ("rmdb_runtime.config", "rmdb_runtime.motion.planning.rrt"):
+        "TransitionSettings.planner_config() builds the planner's own config type",
+    ("rmdb_runtime.config", "rmdb_runtime.motion.planning.transition"):
+        "TransitionSettings.planner_config() builds the planner's own config type",
+    ("rmdb_runtime.config", "rmdb_runtime.interaction.keywords"):
+        "rules.language is checked against the shipped stop-word lists at load",
 }
 
 
