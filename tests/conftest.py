@@ -9,11 +9,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from hypothesis import settings as hypothesis_settings
 from hypothesis.configuration import set_hypothesis_home_dir
 from hypothesis.database import DirectoryBasedExampleDatabase
 
+from rmdb_runtime.experiments.harness import config_copy
 from rmdb_runtime.robot import DEFAULT_DESCRIPTION, load_description
 from rmdb_runtime.robot.collision import SelfCollisionChecker
 
@@ -79,22 +79,7 @@ def socat_pair(tmp_path):
 def write_config(tmp_path: Path, **overrides) -> Path:
     """A copy of the shipped config with absolute paths, a private socket and overrides
     given as dotted keys: write_config(tmp, **{"driver.mock.record_path": "..."})."""
-    doc = yaml.safe_load((REPO / "config.yaml").read_text())
-    doc["robot"]["description"] = str(REPO / "database" / "robot.yaml")
-    doc["gestures"]["directory"] = str(REPO / "database" / "gestures")
-    doc["gestures"]["database"] = str(REPO / "database" / "motion")
-    doc["control"]["socket_path"] = str(tmp_path / "control.sock")
-    doc["rules"]["directory"] = str(REPO / "rules")
-    doc["logging"]["interactions_path"] = str(tmp_path / "interactions.jsonl")
-    for key, value in overrides.items():
-        node = doc
-        *parents, last = key.split(".")
-        for p in parents:
-            node = node.setdefault(p, {})
-        node[last] = value
-    path = tmp_path / "config.yaml"
-    path.write_text(yaml.safe_dump(doc))
-    return path
+    return config_copy(tmp_path, overrides)
 
 
 def rmdb(*args, timeout=30, check=False):

@@ -35,8 +35,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-import yaml
 
+from ..experiments.harness import config_copy
 from ..paths import data_directory
 
 REPO = data_directory()   # config.yaml, database/ and rules/: the checkout's or the wheel's
@@ -50,27 +50,6 @@ PEOPLE = ["amy", "bob", "cy", "dee"]
 FREEZE_TIMEOUT_S = 5.0
 WARM_UP_S = 60.0          # RSS growth is measured after this (caches, numba, first plans)
 QUANTUM_STEPS = 1.0       # wire quantisation: one raw step of slack per frame
-
-
-def write_config_copy(dest_dir: Path, overrides: dict | None = None) -> Path:
-    """The shipped config.yaml with its relative paths made absolute, a private socket and
-    log under `dest_dir`, and `overrides` as dotted keys ({"driver.name": "serial"})."""
-    doc = yaml.safe_load((REPO / "config.yaml").read_text())
-    doc["robot"]["description"] = str(REPO / "database" / "robot.yaml")
-    doc["gestures"]["directory"] = str(REPO / "database" / "gestures")
-    doc["gestures"]["database"] = str(REPO / "database" / "motion")
-    doc["control"]["socket_path"] = str(dest_dir / "control.sock")
-    doc["rules"]["directory"] = str(REPO / "rules")
-    doc["logging"]["interactions_path"] = str(dest_dir / "interactions.jsonl")
-    for key, value in (overrides or {}).items():
-        node = doc
-        *parents, last = key.split(".")
-        for p in parents:
-            node = node.setdefault(p, {})
-        node[last] = value
-    path = dest_dir / "config.yaml"
-    path.write_text(yaml.safe_dump(doc))
-    return path
 
 
 class _Socat:
@@ -118,7 +97,7 @@ class _Redis:
             self.proc.wait()
 
 
-class _FarEnd(threading.Thread):
+class FarEnd(threading.Thread):
     """The robot's end of the pty: decodes and checks every setpoint frame it receives."""
 
     def __init__(self, path: Path, robot, cmap, rate_hz: float):
@@ -130,6 +109,7 @@ class _FarEnd(threading.Thread):
         self.lower, self.upper = robot.lower - 1e-9, robot.upper + 1e-9
         self.step = robot.velocity_limit / rate_hz + QUANTUM_STEPS * cmap.resolution
         self.frames = self.connections = 0
+        self.frames_by_connection: list[int] = []
         self.out_of_limits = self.over_velocity = self.over_velocity_across_gap = 0
         self.worst_step_ratio = 0.0
         self.stop = threading.Event()
@@ -137,6 +117,7 @@ class _FarEnd(threading.Thread):
 
     def _check(self, q: np.ndarray, first_of_connection: bool) -> None:
         self.frames += 1
+        self.frames_by_connection[-1] += 1
         if np.any(q < self.lower) or np.any(q > self.upper):
             self.out_of_limits += 1
         if self._last is not None:
@@ -158,6 +139,7 @@ class _FarEnd(threading.Thread):
                 time.sleep(0.01)
                 continue
             self.connections += 1
+            self.frames_by_connection.append(0)
             parser, first = self._parser_cls(b"\xa5\x5a"), True
             try:
                 while not self.stop.is_set():
@@ -256,12 +238,12 @@ def run(minutes: float = 30.0, faults: bool = True, seed: int = 0, command_perio
     socat, redis = _Socat(tmp / "ttyA", tmp / "ttyB"), _Redis(tmp)
     socat.start()
     redis.start()
-    cfg = write_config_copy(tmp, {
+    cfg = config_copy(tmp, {
         "driver.name": "serial", "driver.serial.url": str(socat.a),
         "driver.serial.reconnect_initial_s": 0.05, "driver.serial.reconnect_max_s": 0.5,
         "kv.backend": "redis", "kv.url": redis.url, "kv.namespace": "soak",
     })
-    far = _FarEnd(socat.b, robot, cmap, 30.0)
+    far = FarEnd(socat.b, robot, cmap, 30.0)
     far.start()
     log_path = tmp / "daemon.log"
     with open(log_path, "w") as daemon_log:
