@@ -201,3 +201,22 @@ def test_a_daemon_whose_log_cannot_be_written_still_answers_greets_and_catches_u
     finally:
         proc.terminate()
         proc.wait(timeout=30)
+
+
+def test_post_never_waits_for_the_disk_and_the_writer_thread_lands_the_record(tmp_path, monkeypatch):
+    import time
+
+    from rmdb_runtime.daemon import interaction_log as il
+
+    real_fsync = il.os.fsync
+    monkeypatch.setattr(il.os, "fsync", lambda fd: (time.sleep(0.3), real_fsync(fd)))  # a slow disk
+    log = InteractionLog(tmp_path / "log.jsonl")
+    t0 = time.perf_counter()
+    log.post({"n": 1})
+    assert time.perf_counter() - t0 < 0.05          # the event loop is not held by the fsync
+    deadline = time.monotonic() + 5
+    while log.status()["written"] < 1:             # the writer thread writes it, unasked
+        assert time.monotonic() < deadline
+        time.sleep(0.02)
+    assert _lines(tmp_path / "log.jsonl") == [{"n": 1}]
+    log.close()

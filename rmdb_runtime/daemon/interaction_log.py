@@ -4,9 +4,11 @@ computed from (thesis 6.1-6.2).
 It holds utterances and positions of people, so the file is 0600 in a directory created 0700.
 It never breaks an interaction: a write that fails (full disk, read-only mount, a directory
 that cannot be created yet) is counted and its records wait in a bounded queue, retried on
-the next write, so nothing is lost when the disk comes back; only beyond MAX_PENDING_RECORDS
-are the oldest dropped, and counted. Each write appends whole lines and fsyncs (a crash loses
-at most the line being written; ~0.1 ms on the lab PC's ext4, the slowest is in status()).
+the next write and every RETRY_S, so nothing is lost when the disk comes back; only beyond
+MAX_PENDING_RECORDS are the oldest dropped, and counted. Lines are appended whole and fsynced
+(a crash loses at most the line being written) by a writer thread, never on the event loop:
+an fsync took 0.5 s under disk load in the real-clock soak. `flush()` waits for the disk (the
+selector awaits it off the loop, so a `hear` is answered once its record is on disk).
 """
 
 from __future__ import annotations
@@ -15,6 +17,7 @@ import json
 import logging
 import math
 import os
+import threading
 import time
 from collections import deque
 from pathlib import Path
@@ -26,6 +29,7 @@ FILE_MODE = 0o600
 DIR_MODE = 0o700
 MAX_PENDING_RECORDS = 10_000   # ~10 MB of lines kept in memory while the disk is away
 RECENT_RECORDS = 100           # kept in memory for status and tests
+RETRY_S = 1.0                  # the writer thread retries waiting records this often
 
 
 def json_line(record: dict) -> str:
@@ -78,6 +82,11 @@ class InteractionLog:
         self._pending: deque[bytes] = deque()   # encoded lines not yet on disk, oldest first
         self._failing = False
         self._checked_mode = False
+        self._lock = threading.Lock()       # the waiting lines: appended on the loop, written off it
+        self._io_lock = threading.Lock()    # one flush at a time (writer thread, flush() callers)
+        self._wake = threading.Event()
+        self._closed = False
+        self._writer: threading.Thread | None = None
         if self.path is not None:
             try:
                 self._ensure_dir()
@@ -97,34 +106,54 @@ class InteractionLog:
         self._annotators.append(fields)
 
     def write(self, record: dict) -> bool:
-        """Queue `record` and write everything queued; False if it is still waiting."""
+        """Queue `record` and write everything queued, blocking (scripts, tools); False if it
+        is still waiting. The daemon's loop uses post()."""
+        self._record(record)
+        return self.flush()
+
+    def post(self, record: dict) -> None:
+        """Queue `record` for the writer thread and return at once (no disk I/O: safe on the
+        event loop); flush() waits until it is on disk."""
+        self._record(record)
+        if self.path is None:
+            return
+        if self._writer is None and not self._closed:
+            self._writer = threading.Thread(target=self._write_loop, name="rmdb-interaction-log",
+                                            daemon=True)
+            self._writer.start()
+        self._wake.set()
+
+    def _record(self, record: dict) -> None:
         for fields in self._annotators:
             record = dict(record, **fields(record))
         self.records = (self.records + [record])[-RECENT_RECORDS:]
-        written = self._write(record)
+        self._queue(record)
         for callback in list(self._subscribers):
             try:
                 callback(record)
             except Exception:  # noqa: BLE001 - a subscriber's bug must not lose records
                 log.exception("interaction log subscriber failed")
-        return written
 
-    def _write(self, record: dict) -> bool:
+    def _queue(self, record: dict) -> None:
         if self.path is None:
-            return True
-        self._pending.append(json_line(record).encode("utf-8"))
-        if self.flush():
-            return True
-        while len(self._pending) > self.max_pending:   # the disk is still away: keep the newest
-            self._pending.popleft()
-            self.dropped += 1
-            if self.dropped == 1 or self.dropped % 1000 == 0:
-                log.error("interaction log %s: %d records dropped (more than %d waiting)",
-                          self.path, self.dropped, self.max_pending)
-        return False
+            return
+        line = json_line(record).encode("utf-8")
+        with self._lock:
+            self._pending.append(line)
+
+    def _write_loop(self) -> None:
+        while not self._closed:
+            self._wake.wait(RETRY_S)
+            self._wake.clear()
+            self.flush()
 
     def flush(self) -> bool:
-        """Append every waiting line and fsync; True when none is left waiting."""
+        """Append every waiting line and fsync (blocking: call it off the loop); True when
+        none is left waiting."""
+        with self._io_lock:
+            return self._flush_locked()
+
+    def _flush_locked(self) -> bool:
         if self.path is None or not self._pending:
             return True
         t0 = time.perf_counter()
@@ -136,19 +165,25 @@ class InteractionLog:
                     if os.fstat(fd).st_mode & 0o077:
                         os.fchmod(fd, FILE_MODE)
                     self._checked_mode = True
-                while self._pending:
-                    line = self._pending[0]
+                while True:
+                    with self._lock:
+                        if not self._pending:
+                            break
+                        line = self._pending[0]
                     n = os.write(fd, line)
-                    if n < len(line):        # a short write: the rest goes first next time
-                        self._pending[0] = line[n:]
-                        continue
-                    self._pending.popleft()
+                    with self._lock:
+                        if self._pending and self._pending[0] is line:
+                            if n < len(line):    # a short write: the rest goes first next time
+                                self._pending[0] = line[n:]
+                                continue
+                            self._pending.popleft()
                     self.written += 1
                 os.fsync(fd)
             finally:
                 os.close(fd)
         except OSError as exc:
             self._failed(exc, f"write failed; {len(self._pending)} records waiting")
+            self._bound_pending()
             return False
         finally:
             self.slowest_write_ms = max(self.slowest_write_ms, 1e3 * (time.perf_counter() - t0))
@@ -157,8 +192,20 @@ class InteractionLog:
             log.warning("interaction log %s writable again: the waiting records are written", self.path)
         return True
 
+    def _bound_pending(self) -> None:
+        """The disk is away: keep the newest max_pending lines, count the oldest dropped."""
+        with self._lock:
+            while len(self._pending) > self.max_pending:
+                self._pending.popleft()
+                self.dropped += 1
+                if self.dropped == 1 or self.dropped % 1000 == 0:
+                    log.error("interaction log %s: %d records dropped (more than %d waiting)",
+                              self.path, self.dropped, self.max_pending)
+
     def close(self) -> None:
         """A last flush (at shutdown); says how many records are lost if the disk is still away."""
+        self._closed = True
+        self._wake.set()
         if not self.flush():
             log.error("interaction log %s: %d records could not be written before exit",
                       self.path, len(self._pending))

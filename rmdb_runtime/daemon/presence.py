@@ -118,5 +118,5 @@ class PresenceTracker:
                           newcomer=person, speaker=person))
 
     def _log(self, pid: str, action: str) -> None:
-        self.interaction_log.write({"event": "presence", "person": pid, "action": action,
+        self.interaction_log.post({"event": "presence", "person": pid, "action": action,
                                     "t_s": self.clock.now()})

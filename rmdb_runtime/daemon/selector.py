@@ -101,7 +101,9 @@ class Selector:
             "posteffect": posteffect,
             "errors": perf.errors,
         }
-        self.log.write(record)
+        self.log.post(record)
+        # on disk before the answer (off the loop: an fsync can take long under disk load)
+        await self.clock.run_blocking(self.log.flush)
         return record
 
     async def _commit(self, writes: dict, read_keys: set, seen: dict) -> str:
