@@ -190,3 +190,13 @@ def test_status_shows_the_measured_state_next_to_the_commanded_one():
     assert lines[motion + 1] == "measured: age_s 0.05, positions [0.1, -0.2, 0.3]"
     st["driver"]["measured"] = None
     assert "measured: - (the driver reads nothing back)" in status_lines(st)
+
+
+def test_status_prints_the_commanded_state_beside_the_measured_one_per_part():
+    st = json.loads(json.dumps(STATUS))
+    st["executor"]["commanded"] = {"neck": [0.0, 0.1], "hand_l": [0.3]}
+    st["driver"]["measured"] = {"neck": [0.0, 0.09], "hand_l": [0.29]}
+    lines = status_lines(st)
+    i = next(i for i, line in enumerate(lines) if line.startswith("commanded:"))
+    assert lines[i] == "commanded: neck [0, 0.1], hand_l [0.3]"
+    assert lines[i + 1] == "measured: neck [0, 0.09], hand_l [0.29]"

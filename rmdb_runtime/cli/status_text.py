@@ -18,6 +18,8 @@ def status_lines(st: dict) -> list[str]:
     ]
     measured = st.get("measured", drv.get("measured", _ABSENT))
     if measured is not _ABSENT:
+        if isinstance(ex.get("commanded"), dict):   # the two side by side, same parts
+            lines.append(_state_line("commanded", ex["commanded"]))
         lines.append(_measured_line(measured))
     lines.append(f"ticks {ex['ticks']} at {ex['rate_hz']:g} Hz, {ex['missed']} missed; lateness p50 "
                  f"{ex['lateness_ms']['p50']:.2f} ms p99 {ex['lateness_ms']['p99']:.2f} ms; compute p99 "
@@ -52,13 +54,17 @@ _ABSENT = object()
 
 
 def _measured_line(measured) -> str:
-    """The driver's measured state (what it read back), next to the commanded motion line."""
+    """The driver's measured state (what it read back), next to the commanded one."""
     if measured is None:
         return "measured: - (the driver reads nothing back)"
     if isinstance(measured, dict):
-        parts = [f"{k} {_value_text(v)}" for k, v in measured.items()]
-        return "measured: " + (", ".join(parts) if parts else "-")
+        return _state_line("measured", measured)
     return f"measured: {_value_text(measured)}"
+
+
+def _state_line(label: str, state: dict) -> str:
+    parts = [f"{k} {_value_text(v)}" for k, v in state.items()]
+    return f"{label}: " + (", ".join(parts) if parts else "-")
 
 
 def _value_text(v) -> str:
