@@ -219,12 +219,108 @@ class _Client:
             self.sock = None
 
 
+class _FaultSchedule:
+    """Kill `service` every `period_s` and start it again after a random short outage."""
+
+    def __init__(self, service, period_s: float, outage_s: tuple[float, float], rng, t0: float):
+        self.service, self.period_s, self.outage_s, self.rng = service, period_s, outage_s, rng
+        self.next_kill_s, self.back_s, self.restarts = t0 + period_s, None, 0
+
+    def step(self, now: float) -> None:
+        if now >= self.next_kill_s:
+            self.service.kill()
+            self.restarts += 1
+            self.back_s, self.next_kill_s = now + self.rng.uniform(*self.outage_s), now + self.period_s
+        if self.back_s is not None and now >= self.back_s:
+            self.finish()
+
+    def finish(self) -> None:
+        """Start the service again if it is down (at the end of the run)."""
+        if self.back_s is not None:
+            self.service.start()
+            self.back_s = None
+
+
+class _Lab:
+    """The lab's side of the socket: commands, garbage and the liveness probe, counted."""
+
+    def __init__(self, sock: Path, proc: subprocess.Popen, log_path: Path, rng):
+        self.sock, self.proc, self.log_path, self.rng = sock, proc, log_path, rng
+        self.client, self.probe_client = _Client(sock, FREEZE_TIMEOUT_S), _Client(sock, FREEZE_TIMEOUT_S)
+        self.replies: dict[str, int] = {}
+        self.commands = self.garbage_lines = self.garbage_internal = self.freezes = 0
+        self.hears_accepted = 0
+        self.rss: list[tuple[float, float]] = []
+
+    def wait_until_up(self, timeout_s: float = 120.0) -> None:
+        t_up = time.monotonic()
+        while True:
+            try:
+                if self.probe_client.exchange(b'{"cmd": "ping"}\n')["ok"]:
+                    return
+            except (OSError, ValueError):
+                pass
+            if self.proc.poll() is not None or time.monotonic() - t_up > timeout_s:
+                raise RuntimeError(f"daemon did not come up; see {self.log_path}")
+            time.sleep(0.1)
+
+    def command(self) -> None:
+        cmd, args = _command(self.rng)
+        try:
+            reply = self.client.exchange(json.dumps({"cmd": cmd, "args": args}).encode() + b"\n")
+            code = "ok" if reply.get("ok") else reply["error"]["code"]
+            self.replies[code] = self.replies.get(code, 0) + 1
+            self.hears_accepted += cmd == "hear" and reply.get("ok", False)
+        except (OSError, ValueError, KeyError):
+            self.replies["no_reply"] = self.replies.get("no_reply", 0) + 1
+        self.commands += 1
+
+    def garbage(self) -> None:
+        g = _Client(self.sock, FREEZE_TIMEOUT_S)
+        try:
+            reply = g.exchange(_garbage(self.rng))
+            if not reply.get("ok") and reply.get("error", {}).get("code") == "internal":
+                self.garbage_internal += 1
+        except (OSError, ValueError):
+            pass  # a garbage line may legitimately get the connection closed
+        finally:
+            g.close()
+        self.garbage_lines += 1
+
+    def probe(self, t_s: float) -> None:
+        """Status must answer within FREEZE_TIMEOUT_S; a probe that does not is a freeze."""
+        try:
+            st = self.probe_client.exchange(b'{"cmd": "status"}\n')["result"]
+            self.rss.append((t_s, float(st["rss_mb"])))
+        except (OSError, ValueError, KeyError, TypeError):
+            self.freezes += 1
+            if self.proc.poll() is not None:
+                raise RuntimeError(f"daemon died; see {self.log_path}") from None
+
+    def drained_status(self, timeout_s: float = 60.0) -> dict:
+        """The final status, once the selector has handled what it accepted and the last
+        interaction's record is written (after its performance)."""
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < timeout_s:
+            if self.status()["events"]["waiting"] == 0:
+                break
+            time.sleep(0.2)
+        time.sleep(3.0)
+        return self.status()
+
+    def status(self) -> dict:
+        return self.probe_client.exchange(b'{"cmd": "status"}\n')["result"]
+
+    def close(self) -> None:
+        self.client.close()
+        self.probe_client.close()
+
+
 def run(minutes: float = 30.0, faults: bool = True, seed: int = 0, command_period_s: float = 0.1,
         garbage_period_s: float = 1.0, socat_period_s: float = 120.0, redis_period_s: float = 300.0,
         keep_dir: str | None = None) -> dict:
     from ..drivers import DEFAULT_CHANNEL_MAP
     from ..drivers.calibration import load_channel_map
-
     from ..robot import DEFAULT_DESCRIPTION, load_description
 
     for tool in ("socat", "redis-server"):
@@ -234,7 +330,6 @@ def run(minutes: float = 30.0, faults: bool = True, seed: int = 0, command_perio
     tmp = Path(keep_dir) if keep_dir else Path(tempfile.mkdtemp(prefix="rmdb-realsoak-"))
     tmp.mkdir(parents=True, exist_ok=True)
     robot = load_description(DEFAULT_DESCRIPTION)
-    cmap = load_channel_map(DEFAULT_CHANNEL_MAP, robot)
     socat, redis = _Socat(tmp / "ttyA", tmp / "ttyB"), _Redis(tmp)
     socat.start()
     redis.start()
@@ -243,99 +338,33 @@ def run(minutes: float = 30.0, faults: bool = True, seed: int = 0, command_perio
         "driver.serial.reconnect_initial_s": 0.05, "driver.serial.reconnect_max_s": 0.5,
         "kv.backend": "redis", "kv.url": redis.url, "kv.namespace": "soak",
     })
-    far = FarEnd(socat.b, robot, cmap, 30.0)
+    far = FarEnd(socat.b, robot, load_channel_map(DEFAULT_CHANNEL_MAP, robot), 30.0)
     far.start()
     log_path = tmp / "daemon.log"
     with open(log_path, "w") as daemon_log:
         proc = subprocess.Popen([sys.executable, "-m", "rmdb_runtime.cli", "--config", str(cfg), "run"],
                                 stderr=daemon_log, cwd=REPO)
-    sock = tmp / "control.sock"
-    replies: dict[str, int] = {}
-    counts = {"commands": 0, "garbage": 0, "garbage_internal": 0, "freezes": 0, "socat_restarts": 0,
-              "redis_restarts": 0, "hears_accepted": 0, "probe_failures": 0}
-    rss: list[tuple[float, float]] = []
+    lab = _Lab(tmp / "control.sock", proc, log_path, rng)
     try:
-        client = _Client(sock, FREEZE_TIMEOUT_S)
-        probe = _Client(sock, FREEZE_TIMEOUT_S)
-        t_up = time.monotonic()
-        while True:
-            try:
-                if probe.exchange(b'{"cmd": "ping"}\n')["ok"]:
-                    break
-            except (OSError, ValueError):
-                pass
-            if proc.poll() is not None or time.monotonic() - t_up > 120:
-                raise RuntimeError(f"daemon did not come up; see {log_path}")
-            time.sleep(0.1)
+        lab.wait_until_up()
         t0 = time.monotonic()
-        end = t0 + 60.0 * minutes
-        next_cmd = next_garbage = next_probe = t0
-        next_socat, next_redis = t0 + socat_period_s, t0 + redis_period_s
-        socat_back = redis_back = None
-        while time.monotonic() < end:
+        schedules = [_FaultSchedule(socat, socat_period_s, (0.5, 1.5), rng, t0),
+                     _FaultSchedule(redis, redis_period_s, (1.0, 3.0), rng, t0)] if faults else []
+        periodic = [[t0, command_period_s, lab.command], [t0, garbage_period_s, lab.garbage],
+                    [t0, 1.0, lambda: lab.probe(time.monotonic() - t0)]]
+        while time.monotonic() < t0 + 60.0 * minutes:
             now = time.monotonic()
-            if faults and now >= next_socat:
-                socat.kill()
-                counts["socat_restarts"] += 1
-                socat_back, next_socat = now + rng.uniform(0.5, 1.5), now + socat_period_s
-            if socat_back is not None and now >= socat_back:
-                socat.start()
-                socat_back = None
-            if faults and now >= next_redis:
-                redis.kill()
-                counts["redis_restarts"] += 1
-                redis_back, next_redis = now + rng.uniform(1.0, 3.0), now + redis_period_s
-            if redis_back is not None and now >= redis_back:
-                redis.start()
-                redis_back = None
-            if now >= next_cmd:
-                next_cmd += command_period_s
-                cmd, args = _command(rng)
-                try:
-                    reply = client.exchange(json.dumps({"cmd": cmd, "args": args}).encode() + b"\n")
-                    code = "ok" if reply.get("ok") else reply["error"]["code"]
-                    replies[code] = replies.get(code, 0) + 1
-                    counts["hears_accepted"] += cmd == "hear" and reply.get("ok", False)
-                except (OSError, ValueError, KeyError):
-                    replies["no_reply"] = replies.get("no_reply", 0) + 1
-                counts["commands"] += 1
-            if now >= next_garbage:
-                next_garbage += garbage_period_s
-                g = _Client(sock, FREEZE_TIMEOUT_S)
-                try:
-                    reply = g.exchange(_garbage(rng))
-                    if not reply.get("ok") and reply.get("error", {}).get("code") == "internal":
-                        counts["garbage_internal"] += 1
-                except (OSError, ValueError):
-                    pass  # a garbage line may legitimately get the connection closed
-                finally:
-                    g.close()
-                counts["garbage"] += 1
-            if now >= next_probe:
-                next_probe += 1.0
-                try:
-                    st = probe.exchange(b'{"cmd": "status"}\n')["result"]
-                    rss.append((time.monotonic() - t0, float(st["rss_mb"])))
-                except (OSError, ValueError, KeyError, TypeError):
-                    counts["freezes"] += 1
-                    if proc.poll() is not None:
-                        raise RuntimeError(f"daemon died; see {log_path}") from None
-            time.sleep(max(0.0, min(next_cmd, next_garbage, next_probe) - time.monotonic()))
-        if socat_back is not None:
-            socat.start()
-        if redis_back is not None:
-            redis.start()
-        # let the selector drain what was accepted, then read the final state
-        t_drain = time.monotonic()
-        while time.monotonic() - t_drain < 60:
-            st = probe.exchange(b'{"cmd": "status"}\n')["result"]
-            if st["events"]["waiting"] == 0:
-                break
-            time.sleep(0.2)
-        time.sleep(3.0)  # the last interaction's record is written after its performance
-        final = probe.exchange(b'{"cmd": "status"}\n')["result"]
-        client.close()
-        probe.close()
+            for fault in schedules:
+                fault.step(now)
+            for job in periodic:   # [next due, period, action]
+                if now >= job[0]:
+                    job[0] += job[1]
+                    job[2]()
+            time.sleep(max(0.0, min(job[0] for job in periodic) - time.monotonic()))
+        for fault in schedules:
+            fault.finish()
+        final = lab.drained_status()
+        lab.close()
         proc.send_signal(signal.SIGTERM)
         exit_code = proc.wait(30)
     finally:
@@ -346,18 +375,27 @@ def run(minutes: float = 30.0, faults: bool = True, seed: int = 0, command_perio
         far.join(2)
         socat.kill()
         redis.kill()
-    records = [json.loads(x) for x in (tmp / "interactions.jsonl").read_text().splitlines() if x.strip()] \
-        if (tmp / "interactions.jsonl").exists() else []
+    out = _report(minutes, faults, seed, exit_code, lab, schedules, far, final, tmp)
+    if not keep_dir:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return out
+
+
+def _report(minutes, faults, seed, exit_code, lab: _Lab, schedules, far: FarEnd, final: dict, tmp: Path) -> dict:
+    log_file = tmp / "interactions.jsonl"
+    records = [json.loads(x) for x in log_file.read_text().splitlines() if x.strip()] \
+        if log_file.exists() else []
     utterance_records = sum(r.get("event") == "utterance" for r in records)
     ex = final["executor"]
-    after = [m for t, m in rss if t >= WARM_UP_S]
-    slope_mb_per_h = float(np.polyfit([t for t, _ in rss if t >= WARM_UP_S], after, 1)[0] * 3600) \
+    after = [m for t, m in lab.rss if t >= WARM_UP_S]
+    slope_mb_per_h = float(np.polyfit([t for t, _ in lab.rss if t >= WARM_UP_S], after, 1)[0] * 3600) \
         if len(after) >= 10 else None
-    out = {
+    restarts = [s.restarts for s in schedules] or [0, 0]
+    return {
         "minutes": minutes, "faults": faults, "seed": seed, "exit_code": exit_code,
-        "freezes": counts["freezes"], "commands": counts["commands"], "garbage": counts["garbage"],
-        "garbage_internal_errors": counts["garbage_internal"], "replies": replies,
-        "socat_restarts": counts["socat_restarts"], "redis_restarts": counts["redis_restarts"],
+        "freezes": lab.freezes, "commands": lab.commands, "garbage": lab.garbage_lines,
+        "garbage_internal_errors": lab.garbage_internal, "replies": lab.replies,
+        "socat_restarts": restarts[0], "redis_restarts": restarts[1],
         "far_end": {"frames": far.frames, "connections": far.connections,
                     "out_of_limits": far.out_of_limits, "over_velocity": far.over_velocity,
                     "over_velocity_across_reconnection": far.over_velocity_across_gap,
@@ -367,14 +405,11 @@ def run(minutes: float = 30.0, faults: bool = True, seed: int = 0, command_perio
         "executor": {"ticks": ex["ticks"], "missed": ex["missed"], "lateness_ms": ex["lateness_ms"],
                      "clamped_ticks": ex["clamped_ticks"], "reconnections": ex["reconnections"],
                      "stall_guard": ex["stall_guard"]},
-        "interactions": {"hears_accepted": counts["hears_accepted"], "utterance_records": utterance_records,
-                         "lost": max(0, counts["hears_accepted"] - utterance_records),
+        "interactions": {"hears_accepted": lab.hears_accepted, "utterance_records": utterance_records,
+                         "lost": max(0, lab.hears_accepted - utterance_records),
                          "log": final.get("interaction_log")},
         "restarts": final["restarts"],
         "rss_mb": {"after_warm_up": after[0] if after else None, "end": after[-1] if after else None,
                    "max": max(after) if after else None, "slope_mb_per_h": slope_mb_per_h},
         "dir": str(tmp),
     }
-    if not keep_dir:
-        shutil.rmtree(tmp, ignore_errors=True)
-    return out
