@@ -90,31 +90,12 @@ def rmdb(*args, timeout=30, check=False):
 
 @pytest.fixture
 def daemon(tmp_path):
-    """A real `rmdb run` with the mock driver; yields (config path, process, tmp dir)."""
-    record = tmp_path / "record.npz"
-    cfg = write_config(tmp_path, **{"driver.mock.record_path": str(record)})
-    proc = subprocess.Popen([sys.executable, "-m", "rmdb_runtime.cli", "--config", str(cfg), "run"],
-                            cwd=REPO, stderr=subprocess.PIPE, text=True)
-    sock = tmp_path / "control.sock"
-    from rmdb_runtime.client import request
-
-    for _ in range(1200):  # a first start on a fresh machine compiles the numba kernels
-        if proc.poll() is not None:
-            raise RuntimeError(f"daemon exited early: {proc.stderr.read()}")
-        if sock.exists():
-            try:
-                request(sock, "ping", timeout_s=1)
-                break
-            except Exception:  # noqa: BLE001 - not ready yet
-                pass
-        time.sleep(0.05)
-    else:
-        proc.kill()
-        raise RuntimeError("daemon did not come up")
-    yield cfg, proc, tmp_path
-    if proc.poll() is None:
-        proc.kill()
-        proc.wait()
+    """A real `rmdb run` with the mock driver; yields (config path, process, tmp dir); its
+    stderr is tmp/daemon.log."""
+    d = RealDaemon(write_config(tmp_path, **{"driver.mock.record_path": str(tmp_path / "record.npz")}),
+                   tmp_path)
+    yield d.cfg, d.proc, tmp_path
+    d.kill()
 
 
 def random_poses(robot, n, seed=0):

@@ -1,36 +1,16 @@
-"""A real `rmdb run` on a given config (the conftest `daemon` fixture runs only the shipped one)."""
+"""A real `rmdb run` on a given config, as a context manager (conftest's RealDaemon)."""
 
 import contextlib
-import subprocess
-import sys
-import time
 
-from conftest import REPO
+from conftest import RealDaemon
 
 
 @contextlib.contextmanager
 def running_daemon(cfg, sock):
-    """Start `rmdb run --config cfg`, wait until `sock` answers ping, yield the process; kill
-    it afterwards if the test did not end it."""
-    from rmdb_runtime.client import request
-
-    proc = subprocess.Popen([sys.executable, "-m", "rmdb_runtime.cli", "--config", str(cfg), "run"],
-                            cwd=REPO, stderr=subprocess.PIPE, text=True)
+    """Start `rmdb run --config cfg` (its socket at `sock`, its log beside it), wait until it
+    answers ping, yield the RealDaemon; kill it afterwards if the test did not end it."""
+    d = RealDaemon(cfg, sock.parent)
     try:
-        for _ in range(1200):  # a first start on a fresh machine compiles the numba kernels
-            if proc.poll() is not None:
-                raise RuntimeError(f"daemon exited early: {proc.stderr.read()}")
-            if sock.exists():
-                try:
-                    request(sock, "ping", timeout_s=1)
-                    break
-                except Exception:  # noqa: BLE001 - not ready yet
-                    pass
-            time.sleep(0.05)
-        else:
-            raise RuntimeError("daemon did not come up")
-        yield proc
+        yield d
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+        d.kill()

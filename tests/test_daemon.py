@@ -126,7 +126,7 @@ def test_sigterm_eases_to_neutral_closes_the_driver_and_exits_cleanly(daemon, ro
     time.sleep(0.6)  # arms out wide when the signal comes
     proc.send_signal(signal.SIGTERM)
     assert _wait_exit(proc) == 0
-    err = proc.stderr.read()
+    err = (tmp / "daemon.log").read_text()
     assert "received SIGTERM" in err and "easing to the neutral pose" in err
     assert not sock.exists()
     with np.load(tmp / "record.npz", allow_pickle=False) as rec:
@@ -140,7 +140,7 @@ def test_sigint_shuts_down_too(daemon, robot):
     cfg, proc, tmp = daemon
     proc.send_signal(signal.SIGINT)
     assert _wait_exit(proc) == 0
-    assert "received SIGINT" in proc.stderr.read()
+    assert "received SIGINT" in (tmp / "daemon.log").read_text()
 
 
 def test_bad_config_is_reported_before_anything_starts(tmp_path):

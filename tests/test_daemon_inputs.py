@@ -4,44 +4,20 @@ and its interaction log stays strict JSON."""
 
 import json
 import socket
-import subprocess
-import sys
 import time
 
 import pytest
 
 from rmdb_runtime.client import request
 
-from conftest import REPO, write_config
 
 pytestmark = pytest.mark.realclock
 
 
 @pytest.fixture
-def short_idle_daemon(tmp_path):
-    cfg = write_config(tmp_path, **{"control.idle_timeout_s": 1.0})
-    proc = subprocess.Popen([sys.executable, "-m", "rmdb_runtime.cli", "--config", str(cfg), "run"],
-                            cwd=REPO, stderr=subprocess.PIPE, text=True)
-    sock = tmp_path / "control.sock"
-    for _ in range(1200):
-        if proc.poll() is not None:
-            raise RuntimeError(f"daemon exited early: {proc.stderr.read()}")
-        try:
-            if sock.exists() and request(sock, "ping", timeout_s=1)["ok"]:
-                break
-        except Exception:  # noqa: BLE001 - not ready yet
-            pass
-        time.sleep(0.05)
-    else:
-        proc.kill()
-        raise RuntimeError("daemon did not come up")
-    yield sock, proc, tmp_path
-    if proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(20)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+def short_idle_daemon(real_daemon):
+    d = real_daemon(**{"control.idle_timeout_s": 1.0})
+    yield d.sock, d.proc, d.tmp, d
 
 
 def _exchange(sock, payload: bytes):
@@ -74,7 +50,7 @@ HOSTILE = [
 
 
 def test_hostile_socket_inputs_get_clear_errors_and_the_daemon_lives(short_idle_daemon):
-    sock, proc, tmp = short_idle_daemon
+    sock, proc, tmp, d = short_idle_daemon
     for payload, code, text in HOSTILE:
         reply = _exchange(sock, payload)
         assert reply["ok"] is False and reply["error"]["code"] == code, (payload[:80], reply)
@@ -91,7 +67,7 @@ def test_hostile_socket_inputs_get_clear_errors_and_the_daemon_lives(short_idle_
     assert proc.poll() is None
     proc.terminate()
     assert proc.wait(20) == 0
-    log = proc.stderr.read()
+    log = d.log()
     assert "forged" in log and not any(line.lstrip().startswith("2099-") for line in log.splitlines())
     records = (tmp / "interactions.jsonl").read_text().splitlines()
     assert records
@@ -100,7 +76,7 @@ def test_hostile_socket_inputs_get_clear_errors_and_the_daemon_lives(short_idle_
 
 
 def test_a_half_open_connection_is_closed_after_the_idle_timeout(short_idle_daemon):
-    sock, proc, tmp = short_idle_daemon
+    sock, proc, tmp, d = short_idle_daemon
     s = socket.socket(socket.AF_UNIX)
     s.settimeout(10)
     s.connect(str(sock))

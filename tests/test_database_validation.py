@@ -148,7 +148,7 @@ def test_byebye_both_key_frame_is_at_the_start_of_its_stroke():
 def test_a_daemon_with_a_corrupted_database_entry_starts_and_serves_the_others(tmp_path):
     db_dir = corrupted_copy(tmp_path)
     cfg = write_config(tmp_path, **{"gestures.database": str(db_dir)})
-    with running_daemon(cfg, tmp_path / "control.sock") as proc:
+    with running_daemon(cfg, tmp_path / "control.sock") as d:
         c = ["--config", str(cfg)]
         listing = rmdb(*c, "gesture", "--list")
         assert listing.returncode == 0, listing.stderr
@@ -158,7 +158,6 @@ def test_a_daemon_with_a_corrupted_database_entry_starts_and_serves_the_others(t
             r = rmdb(*c, "gesture", name, "--wait")
             assert r.returncode == 0 and "completed" in r.stdout, r.stderr
         rmdb(*c, "stop")
-        proc.terminate()
-        assert proc.wait(30) == 0
-        log = proc.stderr.read()
+        assert d.terminate(30) == 0
+        log = d.log()
         assert "motion database entry skipped" in log and "BOW.npz" in log and "Traceback" not in log

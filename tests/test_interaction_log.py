@@ -8,8 +8,6 @@ under a regular file (`<tmp>/afile/log.jsonl`): no user can create a directory t
 import json
 import os
 import stat
-import subprocess
-import sys
 import time
 
 import numpy as np
@@ -18,7 +16,7 @@ import pytest
 from rmdb_runtime.client import request
 from rmdb_runtime.daemon.interaction_log import InteractionLog, json_line
 
-from conftest import REPO, rmdb, write_config
+from conftest import rmdb
 
 
 def _lines(path):
@@ -135,23 +133,6 @@ def test_a_log_turned_off_writes_nothing_and_reports_no_path():
 
 # ---- a real daemon -------------------------------------------------------------------------
 
-def _start_daemon(cfg, sock):
-    proc = subprocess.Popen([sys.executable, "-m", "rmdb_runtime.cli", "--config", str(cfg), "run"],
-                            cwd=REPO, stderr=subprocess.PIPE, text=True)
-    for _ in range(1200):
-        if proc.poll() is not None:
-            raise AssertionError(f"daemon exited at start: {proc.stderr.read()}")
-        if sock.exists():
-            try:
-                request(sock, "ping", timeout_s=1)
-                return proc
-            except Exception:  # noqa: BLE001 - not ready yet
-                pass
-        time.sleep(0.05)
-    proc.kill()
-    raise AssertionError("daemon did not come up")
-
-
 def _wait_for(predicate, timeout_s=20.0):
     t_end = time.monotonic() + timeout_s
     while time.monotonic() < t_end:
@@ -163,11 +144,11 @@ def _wait_for(predicate, timeout_s=20.0):
 
 
 @pytest.mark.realclock
-def test_a_daemon_whose_log_cannot_be_written_still_answers_greets_and_catches_up(tmp_path):
+def test_a_daemon_whose_log_cannot_be_written_still_answers_greets_and_catches_up(tmp_path, real_daemon):
     afile, path = _blocked(tmp_path)
-    cfg = write_config(tmp_path, **{"logging.interactions_path": str(path)})
-    sock = tmp_path / "control.sock"
-    proc = _start_daemon(cfg, sock)     # the log's directory cannot be created: it starts anyway
+    # the log's directory cannot be created: the daemon starts anyway
+    d = real_daemon(**{"logging.interactions_path": str(path)})
+    cfg, sock, proc = d.cfg, d.sock, d.proc
     try:
         reply = request(sock, "hear", {"sentence": "Good morning"}, timeout_s=20)
         assert reply["ok"], reply
