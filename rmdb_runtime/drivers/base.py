@@ -239,6 +239,20 @@ class ReconnectingDriver(Driver):
     def _send(self, frame: np.ndarray) -> None:
         """Put one clamped frame on the wire; raise on I/O failure."""
 
+    def _send_hold(self) -> None:
+        """Put the controller's own hold command on the wire; raise on I/O failure. The
+        default sends nothing more than the held frame itself."""
+
+    def safe_stop(self, frame: np.ndarray) -> None:
+        """The held frame once more, then the controller's hold command (`_send_hold`)."""
+        with self._io_lock:
+            self.write(frame)
+            if self._connected:
+                try:
+                    self._send_hold()
+                except Exception as exc:  # noqa: BLE001 - report, the hold frame went out
+                    self._fault(exc)
+
     def _open(self) -> None:
         try:
             self._connect()

@@ -72,15 +72,9 @@ class CanDriver(ReconnectingDriver):
             self.bus.send(msg, timeout=0.01)
         self._seq = (self._seq + 1) & 0xFF
 
-    def safe_stop(self, frame: np.ndarray) -> None:
-        with self._io_lock:
-            self.write(frame)
-            if self._connected:
-                try:
-                    self.bus.send(can.Message(arbitration_id=int(self.layout["hold_id"]),
-                                              is_extended_id=False, data=b"\x01"), timeout=0.01)
-                except Exception as exc:  # noqa: BLE001
-                    self._fault(exc)
+    def _send_hold(self) -> None:
+        self.bus.send(can.Message(arbitration_id=int(self.layout["hold_id"]), is_extended_id=False,
+                                  data=b"\x01"), timeout=0.01)
 
     def read(self) -> np.ndarray | None:
         """Drain pending feedback frames; the latest measured frame once every group arrived."""

@@ -112,14 +112,8 @@ class SerialDriver(ReconnectingDriver):
         self.port.write(encode_frame(self.header, self.type_setpoint, self._seq, payload))
         self._seq = (self._seq + 1) & 0xFF
 
-    def safe_stop(self, frame: np.ndarray) -> None:
-        with self._io_lock:
-            self.write(frame)
-            if self._connected:
-                try:
-                    self.port.write(encode_frame(self.header, self.type_hold, self._seq, b""))
-                except Exception as exc:  # noqa: BLE001
-                    self._fault(exc)
+    def _send_hold(self) -> None:
+        self.port.write(encode_frame(self.header, self.type_hold, self._seq, b""))
 
     def read(self) -> np.ndarray | None:
         """Parse pending bytes; the latest measured frame the controller reported, if any."""
