@@ -14,12 +14,18 @@ from rmdb_runtime.daemon.executor import Executor, ExecutorConfig
 pytestmark = pytest.mark.realclock
 
 
-def test_a_blocked_loop_still_sends_hold_frames_from_the_guard_thread(robot):
+def _ticking_executor(robot):
+    """A mock robot and an executor on the real clock, numba compiled before ticking (as the
+    daemon does), so the first ticks are not late."""
     clock = MonotonicClock()
     driver = make_driver("mock", robot, {}, clock=clock)
     driver.open()
-    driver.warm_up()  # numba compiles before ticking, as the daemon does
-    ex = Executor(robot, driver, clock, ExecutorConfig(planner="blend"))
+    driver.warm_up()
+    return driver, Executor(robot, driver, clock, ExecutorConfig(planner="blend"))
+
+
+def test_a_blocked_loop_still_sends_hold_frames_from_the_guard_thread(robot):
+    driver, ex = _ticking_executor(robot)
 
     async def main():
         task = asyncio.create_task(ex.run())
@@ -43,11 +49,7 @@ def test_a_blocked_loop_still_sends_hold_frames_from_the_guard_thread(robot):
 
 
 def test_the_guard_is_quiet_while_ticks_come(robot):
-    clock = MonotonicClock()
-    driver = make_driver("mock", robot, {}, clock=clock)
-    driver.open()
-    driver.warm_up()  # numba compiles before ticking, as the daemon does
-    ex = Executor(robot, driver, clock, ExecutorConfig(planner="blend"))
+    driver, ex = _ticking_executor(robot)
 
     async def main():
         task = asyncio.create_task(ex.run())
