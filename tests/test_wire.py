@@ -3,6 +3,7 @@
 import asyncio
 import json
 import math
+import re
 import socket
 import threading
 import time
@@ -10,7 +11,7 @@ import time
 import pytest
 
 from rmdb_runtime import wire
-from rmdb_runtime.client import request
+from rmdb_runtime.client import NoDaemonError, request, watch
 from rmdb_runtime.daemon.control import ControlServer
 from rmdb_runtime.errors import RmdbError
 from rmdb_runtime.wire import WireError, dumps_strict, parse_request_line
@@ -127,13 +128,57 @@ def test_cli_against_a_hung_daemon_prints_one_line_and_exits_1(tmp_path):
     assert "Traceback" not in r.stderr
 
 
-def test_eagain_on_connect_is_a_clear_error(tmp_path, monkeypatch):
-    def connect(self, address):
-        raise BlockingIOError(11, "Resource temporarily unavailable")
+def _bound_not_listening(path):
+    """A socket file with nobody listening on it (a daemon that died without cleaning up)."""
+    srv = socket.socket(socket.AF_UNIX)
+    srv.bind(str(path))
+    return srv, []
 
-    monkeypatch.setattr(socket.socket, "connect", connect)
-    with pytest.raises(RmdbError, match="not accepting connections"):
-        request(tmp_path / "busy.sock", "status")
+
+def _full_backlog(path):
+    """A daemon that never accepts: its listen backlog fills and connect gets EAGAIN."""
+    srv = socket.socket(socket.AF_UNIX)
+    srv.bind(str(path))
+    srv.listen(0)
+    queued = []
+    for _ in range(8):   # Linux queues backlog + 1 connections on a unix socket
+        c = socket.socket(socket.AF_UNIX)
+        c.settimeout(0.2)
+        try:
+            c.connect(str(path))
+        except BlockingIOError:
+            c.close()
+            return srv, queued
+        queued.append(c)
+    raise AssertionError("the listen backlog never filled")
+
+
+def _first_error(call):
+    try:
+        call()
+    except RmdbError as exc:
+        return exc
+    raise AssertionError("no error raised")
+
+
+@pytest.mark.parametrize("server, error, message", [
+    (None, NoDaemonError, r"no rmdb daemon is running at .*\(No such file or directory\); start one"),
+    (_bound_not_listening, NoDaemonError, r"no rmdb daemon is running at .*\(Connection refused\)"),
+    (_full_backlog, RmdbError, r"the daemon is not accepting connections \(busy or hung\)"),
+    (_silent_server, RmdbError, r"did not answer '(status|watch)' within 0.3 s \(hung\?\)"),
+])
+def test_watch_fails_to_connect_with_the_same_clear_error_as_request(tmp_path, server, error, message):
+    path = tmp_path / "control.sock"
+    srv, _keep = server(path) if server else (None, [])
+    try:
+        by_request = _first_error(lambda: request(path, "status", timeout_s=0.3))
+        by_watch = _first_error(lambda: next(watch(path, timeout_s=0.3)))
+    finally:
+        if srv is not None:
+            srv.close()
+    for exc in (by_request, by_watch):
+        assert type(exc) is error and re.search(message, str(exc)), exc
+    assert str(by_watch) == str(by_request).replace("'status'", "'watch'")
 
 
 def test_request_refuses_nan_arguments_before_sending(tmp_path):
