@@ -17,13 +17,9 @@ import time
 
 import numpy as np
 
-from ..config import load_config
-from ..experiments.interruption_study import InterruptionStudy, study_goals, window_speeds
+from ..experiments.interruption_study import InterruptionStudy, load_trial_parts, study_goals, window_speeds
 from ..experiments.transition_trial import RATE_HZ, InterruptionTrial, full_trajectory, hand_positions_lr
-from ..motiondb.library import library_from_config
 from ..motion.planning.transition import TransitionPlanner
-from ..robot import load_description
-from ..robot.collision import SelfCollisionChecker
 
 
 def _random_params(info: dict, rng) -> dict:
@@ -37,12 +33,7 @@ def _random_params(info: dict, rng) -> dict:
 
 
 def run(trials: int = 100, seed: int = 0, ompl: bool = True, config_path=None, study: bool = True) -> dict:
-    cfg = load_config(config_path)
-    robot = load_description(cfg.robot_description)
-    checker = SelfCollisionChecker(robot)
-    checker.warm_up()
-    lib = library_from_config(cfg, robot, RATE_HZ)
-    planner = TransitionPlanner(robot, checker, RATE_HZ, cfg.transition)
+    cfg, robot, checker, lib, planner = load_trial_parts(config_path)
     rng = np.random.default_rng(seed)
     runner = InterruptionTrial(robot, lib, planner)
     names = [n for n in lib.names() if lib.layer_of(n) == "gesture"]

@@ -29,6 +29,16 @@ def call(args, cmd: str, payload: dict | None = None, waits: bool = False) -> di
     return reply["result"]
 
 
+def call_unless_json(args, cmd: str, payload: dict | None = None, waits: bool = False) -> dict | None:
+    """`call`, but with --json the reply is written as JSON here and None returned: the
+    caller prints its text form only when it gets a reply back."""
+    result = call(args, cmd, payload, waits=waits)
+    if args.json:
+        emit_json(result, args.json)
+        return None
+    return result
+
+
 def position_m(text: str) -> list[float]:
     """'x,y,z' in metres, robot frame -> three finite floats."""
     try:
@@ -47,11 +57,9 @@ def cmd_gesture(args) -> int:
     if not args.name:
         raise UsageError("give a gesture NAME or --list")
     params = parse_params(args.param)
-    result = call(args, "gesture", {"name": args.name, "params": params, "wait": args.wait,
-                                    "layer": args.layer}, waits=bool(args.wait))
-    if args.json:
-        emit_json(result, args.json)
-    else:
+    result = call_unless_json(args, "gesture", {"name": args.name, "params": params, "wait": args.wait,
+                                                "layer": args.layer}, waits=bool(args.wait))
+    if result is not None:
         extra = f" -> {result['outcome']}" if "outcome" in result else ""
         print(f"{result['gesture']} on {result['layer']} ({result['duration_s']:.2f} s) "
               f"{json.dumps(result['params'])}{extra}")
@@ -59,9 +67,8 @@ def cmd_gesture(args) -> int:
 
 
 def _list_gestures(args) -> int:
-    result = call(args, "gestures")
-    if args.json:
-        emit_json(result, args.json)
+    result = call_unless_json(args, "gestures")
+    if result is None:
         return 0
     for g in result["gestures"]:
         fmt = (lambda v, p: f"{int(v)}" if p["integer"] else f"{v:g}")
@@ -77,9 +84,8 @@ def cmd_hear(args) -> int:
     payload = {"sentence": args.sentence, "speaker": args.speaker}
     if args.speaker_at:
         payload["speaker_at"] = position_m(args.speaker_at)
-    rec = call(args, "hear", payload, waits=True)
-    if args.json:
-        emit_json(rec, args.json)
+    rec = call_unless_json(args, "hear", payload, waits=True)
+    if rec is None:
         return 0
     gestures = ", ".join(f"{g['name']}{json.dumps(g['params']) if g['params'] else ''}"
                          for g in rec.get("gestures", []))
@@ -119,9 +125,8 @@ def cmd_resume(args) -> int:
 
 
 def cmd_status(args) -> int:
-    st = call(args, "status")
-    if args.json:
-        emit_json(st, args.json)
+    st = call_unless_json(args, "status")
+    if st is None:
         return 0
     print("\n".join(status_lines(st)))
     return 0
@@ -129,9 +134,8 @@ def cmd_status(args) -> int:
 
 def cmd_rules_status(args) -> int:
     """The running daemon's rules: loaded, file errors, time budget, overruns, disabled."""
-    st = call(args, "rules")
-    if args.json:
-        emit_json(st, args.json)
+    st = call_unless_json(args, "rules")
+    if st is None:
         return 0
     budget = st.get("budget", {})
     print(f"{len(st['rules'])} rules loaded (generation {st.get('generation')}), "

@@ -52,7 +52,7 @@ from ..interaction.budget import RuleGuard
 from ..interaction.rules import Emotion, Interaction, Person, RuleSet
 from .sdnotify import SystemdNotifier
 from .selector import Event, Selector
-from .state_stream import (DEFAULT_QUEUE_LEN, DEFAULT_RATE_HZ, RuntimeSampler, StateStream, rule_data,
+from .state_stream import (DEFAULT_QUEUE_LEN, DEFAULT_RATE_HZ, RuntimeSampler, StateStream, measured_frame, rule_data,
                            utterance_data)
 
 log = logging.getLogger("rmdb.runtime")
@@ -628,14 +628,8 @@ class Runtime:
 
     def _measured(self) -> dict | None:
         """The driver's measured frame by part, where it reports one (None otherwise)."""
-        try:
-            frame = self.driver.read()
-        except Exception as exc:  # noqa: BLE001 - status must answer whatever the driver does
-            log.debug("driver read for status failed: %s", exc)
-            return None
-        if frame is None or np.shape(frame) != self.executor.position.shape:
-            return None
-        return pose_summary(self.robot, frame)
+        frame = measured_frame(self.driver, self.executor.position.shape)
+        return None if frame is None else pose_summary(self.robot, frame)
 
 
 def pose_summary(robot, frame) -> dict[str, list[float]]:

@@ -173,31 +173,13 @@ def read_session(path: str | Path, topics=None, report: ReadReport | None = None
     """The messages of an MCAP session in file order, as stream messages. A file without its
     summary (the recorder crashed) is read up to its torn tail; `report.truncated` says so.
     RmdbError (naming the file) when it is not an MCAP file."""
-    stream_reader = require("mcap.stream_reader", "reading a session")
     records = require("mcap.records", "reading a session")
-    exceptions = require("mcap.exceptions", "reading a session")
     path = Path(path).expanduser()
     report = report if report is not None else ReadReport()
     wanted = set(topics) if topics else None
-    try:
-        fh = open(path, "rb")
-    except OSError as exc:
-        raise RmdbError(f"{path}: cannot open the recording: {exc.strerror or exc}") from None
-    with fh:
+    with _open_recording(path) as fh:
         channels: dict[int, str] = {}
-        it = iter(stream_reader.StreamReader(fh, skip_magic=False).records)
-        while True:
-            try:
-                rec = next(it)
-            except StopIteration:
-                return
-            except exceptions.InvalidMagic:
-                raise RmdbError(f"{path}: not an MCAP file") from None
-            except (exceptions.McapError, struct.error, EOFError, ValueError) as exc:
-                if report.messages == 0 and not channels:
-                    raise RmdbError(f"{path}: not a readable MCAP file ({type(exc).__name__}: {exc})") from None
-                report.truncated = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
-                return
+        for rec in _mcap_records(path, fh, report, "reading a session"):
             if isinstance(rec, records.Channel):
                 channels[rec.id] = rec.topic.lstrip("/")
             elif isinstance(rec, records.Message):
@@ -211,6 +193,8 @@ def read_session(path: str | Path, topics=None, report: ReadReport | None = None
                 t_s = body.pop("t_s", None)
                 report.messages += 1
                 yield Recorded({"topic": topic, "t_s": t_s, "data": body}, rec.log_time)
+        if report.truncated is not None and report.messages == 0 and not channels:
+            raise RmdbError(f"{path}: not a readable MCAP file ({report.truncated})")
 
 
 def recover_session(path: str | Path, out: str | Path) -> dict:
@@ -218,36 +202,21 @@ def recover_session(path: str | Path, out: str | Path) -> dict:
     mcap's `make_reader` refuses it) into a complete MCAP file at `out`: the schemas,
     channels and messages of every whole chunk, then a summary and footer; written
     atomically, never over an existing file. Returns {"messages", "channels", "truncated"}."""
-    stream_reader = require("mcap.stream_reader", "recovering a session")
     records = require("mcap.records", "recovering a session")
-    exceptions = require("mcap.exceptions", "recovering a session")
     writer_mod = require("mcap.writer", "recovering a session")
     from ..atomic import atomic_open
 
     path, out = Path(path).expanduser(), Path(out).expanduser()
     if out.exists():
         raise RmdbError(f"{out}: already exists; choose another output (recordings are never overwritten)")
-    try:
-        fh = open(path, "rb")
-    except OSError as exc:
-        raise RmdbError(f"{path}: cannot open the recording: {exc.strerror or exc}") from None
+    fh = _open_recording(path)
     schemas: dict[int, records.Schema] = {}
     ids: dict[int, int] = {}   # the cut file's channel id -> the new file's
-    messages, truncated, started = 0, None, False
+    messages, started, cut = 0, False, ReadReport()
     with fh, atomic_open(out, "wb") as dst:
         writer = writer_mod.Writer(dst, chunk_size=CHUNK_BYTES_MAX, compression=writer_mod.CompressionType.ZSTD)
         new_schema: dict[int, int] = {}
-        it = iter(stream_reader.StreamReader(fh, skip_magic=False).records)
-        while True:
-            try:
-                rec = next(it)
-            except StopIteration:
-                break
-            except exceptions.InvalidMagic:
-                raise RmdbError(f"{path}: not an MCAP file") from None
-            except (exceptions.McapError, struct.error, EOFError, ValueError) as exc:
-                truncated = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
-                break
+        for rec in _mcap_records(path, fh, cut, "recovering a session"):
             if isinstance(rec, records.Header):
                 writer.start(profile=rec.profile, library=rec.library or LIBRARY)
                 started = True
@@ -261,7 +230,34 @@ def recover_session(path: str | Path, out: str | Path) -> dict:
                 writer.add_message(ids[rec.channel_id], rec.log_time, rec.data, rec.publish_time,
                                    sequence=rec.sequence)
                 messages += 1
-        if not started or (not ids and messages == 0 and truncated is not None):
-            raise RmdbError(f"{path}: not a readable MCAP file ({truncated})")
+        if not started or (not ids and messages == 0 and cut.truncated is not None):
+            raise RmdbError(f"{path}: not a readable MCAP file ({cut.truncated})")
         writer.finish()
-    return {"messages": messages, "channels": len(ids), "truncated": truncated}
+    return {"messages": messages, "channels": len(ids), "truncated": cut.truncated}
+
+
+def _open_recording(path: Path):
+    try:
+        return open(path, "rb")
+    except OSError as exc:
+        raise RmdbError(f"{path}: cannot open the recording: {exc.strerror or exc}") from None
+
+
+def _mcap_records(path: Path, fh, report: ReadReport, purpose: str) -> Iterator:
+    """The records of the MCAP file open in `fh`, in file order, up to its end or its torn
+    tail (a session cut by a crash): then `report.truncated` says why reading stopped.
+    RmdbError when the file is not MCAP at all (no magic)."""
+    stream_reader = require("mcap.stream_reader", purpose)
+    exceptions = require("mcap.exceptions", purpose)
+    it = iter(stream_reader.StreamReader(fh, skip_magic=False).records)
+    while True:
+        try:
+            rec = next(it)
+        except StopIteration:
+            return
+        except exceptions.InvalidMagic:
+            raise RmdbError(f"{path}: not an MCAP file") from None
+        except (exceptions.McapError, struct.error, EOFError, ValueError) as exc:
+            report.truncated = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+            return
+        yield rec

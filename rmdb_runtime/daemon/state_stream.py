@@ -279,6 +279,19 @@ class StateStream:
                 "rates_hz": [s.rate_hz for s in self.subscribers]}
 
 
+def measured_frame(driver, shape: tuple[int, ...]) -> np.ndarray | None:
+    """The driver's measured frame, None where it reports none of `shape` or its read fails:
+    the stream and `rmdb status` answer whatever the driver does (a failure is logged)."""
+    try:
+        frame = driver.read()
+    except Exception as exc:  # noqa: BLE001 - see the docstring
+        log.debug("driver read for the stream or status failed: %s", exc)
+        return None
+    if frame is None or np.shape(frame) != shape:
+        return None
+    return frame
+
+
 def _floats(a) -> list:
     """A vector as a list of floats rounded to JOINT_DECIMALS, non-finite values as None
     (strict JSON)."""
@@ -319,14 +332,8 @@ class RuntimeSampler:
                 "holding": ex.holding, "hold_reason": ex.hold_reason}
 
     def measured(self) -> list | None:
-        try:
-            frame = self.driver.read()
-        except Exception as exc:  # noqa: BLE001 - the stream answers whatever the driver does
-            log.debug("driver read for the stream failed: %s", exc)
-            return None
-        if frame is None or np.shape(frame) != self.executor.position.shape:
-            return None
-        return _floats(frame)
+        frame = measured_frame(self.driver, self.executor.position.shape)
+        return None if frame is None else _floats(frame)
 
     def gestures(self) -> dict:
         return {"layers": self.executor.layer_progress(), "holding": self.executor.holding}

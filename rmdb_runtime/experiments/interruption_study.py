@@ -200,6 +200,16 @@ class InterruptionStudy:
 
 def make_study(config_path=None) -> InterruptionStudy:
     """The study on the shipped (or given) configuration's robot, library and planner."""
+    from ..motion.planning.transition import TransitionPlanner
+
+    cfg, robot, checker, lib, on = load_trial_parts(config_path)
+    off = TransitionPlanner(robot, checker, RATE_HZ, cfg.transition, avoid_self_collision=False)
+    return InterruptionStudy(robot, lib, on, off, checker)
+
+
+def load_trial_parts(config_path=None):
+    """(config, robot, its warmed-up self-collision checker, gesture library, transition
+    planner with avoidance on) of the shipped (or given) configuration, at RATE_HZ."""
     from ..config import load_config
     from ..motion.planning.transition import TransitionPlanner
     from ..motiondb.library import library_from_config
@@ -211,9 +221,7 @@ def make_study(config_path=None) -> InterruptionStudy:
     checker = SelfCollisionChecker(robot)
     checker.warm_up()
     lib = library_from_config(cfg, robot, RATE_HZ)
-    on = TransitionPlanner(robot, checker, RATE_HZ, cfg.transition)
-    off = TransitionPlanner(robot, checker, RATE_HZ, cfg.transition, avoid_self_collision=False)
-    return InterruptionStudy(robot, lib, on, off, checker)
+    return cfg, robot, checker, lib, TransitionPlanner(robot, checker, RATE_HZ, cfg.transition)
 
 
 def study_goals(res: dict) -> dict:
