@@ -82,6 +82,13 @@ def write_config(tmp_path: Path, **overrides) -> Path:
     return config_copy(tmp_path, overrides)
 
 
+def written_yaml(tmp_path: Path, text: str, name: str = "bad.yaml") -> Path:
+    """`text` as the file tmp_path/name: a hand-written config under test, often a bad one."""
+    path = tmp_path / name
+    path.write_text(text)
+    return path
+
+
 def rmdb(*args, timeout=30, check=False):
     """Run the CLI as a user would (a subprocess)."""
     return subprocess.run([sys.executable, "-m", "rmdb_runtime.cli", *args], capture_output=True,

@@ -155,23 +155,12 @@ def test_add_gesture_writes_its_declaration_builds_it_and_db_info_shows_it(tmp_p
     assert again.returncode != 0 and "declared already" in again.stderr
 
 
-def test_a_bad_captured_declaration_names_its_file_and_key(tmp_path):
+def test_a_bad_captured_declaration_in_a_gesture_file_names_its_file_and_key(tmp_path):
+    """The build file's own bad declarations are in tests/test_database.py."""
     from rmdb_runtime.errors import RmdbError
     from rmdb_runtime.motiondb.build_spec import load_build_spec
 
     bad = tmp_path / "build.yaml"
-    bad.write_text("captured:\n  POINT: {reference: ['bvh:a.bvh', 'wav:b.wav']}\n")
-    with pytest.raises(RmdbError, match=r"build.yaml: captured.POINT.reference\[1\]: expected FORMAT:FILE"):
-        load_build_spec(bad, tmp_path)
-    bad.write_text("captured:\n  POINT: {reference: 'bvh:a.bvh', fill: 'yes'}\n")
-    with pytest.raises(RmdbError, match=r"captured.POINT.fill: expected true or false"):
-        load_build_spec(bad, tmp_path)
-    bad.write_text("captured:\n  POINT: {reference: 'bvh:a.bvh', max_stretch: 0.5}\n")
-    with pytest.raises(RmdbError, match=r"captured.POINT.max_stretch: expected a number above 1.0"):
-        load_build_spec(bad, tmp_path)
-    bad.write_text("max_stretch: 0\ncaptured: {}\n")
-    with pytest.raises(RmdbError, match=r"build.yaml: max_stretch: expected a time stretch >= 1"):
-        load_build_spec(bad, tmp_path)
     gdir = tmp_path / "gestures"
     gdir.mkdir()
     (gdir / "WAVE.yaml").write_text("name: WAVE\ncaptured: {reference: 'bvh:w.bvh', examples: 0}\n")

@@ -17,7 +17,8 @@ from rmdb_runtime.motion.classify.retrieval import MotionIndex, RetrievalConfig,
 from rmdb_runtime.motion.classify.wavelet import log_frequencies, morlet_cwt_power, scales_for_frequencies
 from rmdb_runtime.motion.mocap import MarkerSequence
 
-RATE_HZ = 30.0
+from synthetic_motion import RATE_HZ, marker_sequence, wave_recording
+
 
 
 @pytest.mark.parametrize("f0_hz", [0.4, 0.9, 1.7, 3.3, 6.0])
@@ -29,19 +30,12 @@ def test_cwt_of_a_sine_peaks_at_its_scale(f0_hz):
     assert peak == np.abs(np.log(freqs / f0_hz)).argmin()
 
 
-def _sequence(positions, subsets=None):
-    names = tuple(f"m{k}" for k in range(positions.shape[1]))
-    subsets = subsets or {"torso": names[0:2], "arm_l": names[2:4], "arm_r": names[4:6]}
-    return MarkerSequence(positions, RATE_HZ, names, source="synthetic",
-                          subsets=subsets, end_effectors=(names[1], names[3], names[5]))
-
-
 def test_feature_is_129_d_and_independent_of_the_marker_count():
     rng = np.random.default_rng(0)
     t = np.arange(300) / RATE_HZ
     p = 0.05 * rng.normal(size=(1, 6, 3)) + np.zeros((300, 6, 3))
     p[:, 3, 1] += 0.2 * np.sin(2 * np.pi * 1.5 * t)           # the left hand waves
-    f, valid = motion_features(_sequence(p))
+    f, valid = motion_features(marker_sequence(p))
     assert f.shape == (300, 129) and valid.all()
     # the same motion seen by twice the markers (each duplicated) gives the same spectra
     p2 = np.concatenate([p, p], axis=1)
@@ -49,8 +43,8 @@ def test_feature_is_129_d_and_independent_of_the_marker_count():
     subsets = {"torso": (names[0], names[1], names[6], names[7]), "arm_l": (names[2], names[3], names[8], names[9]),
                "arm_r": (names[4], names[5], names[10], names[11])}
     seq2 = MarkerSequence(p2, RATE_HZ, names, subsets=subsets, end_effectors=(names[1], names[3], names[5]))
-    assert np.allclose(movement_spectra(seq2), movement_spectra(_sequence(p)), rtol=1e-4, atol=1e-7)
-    m = movement_spectra(_sequence(p))
+    assert np.allclose(movement_spectra(seq2), movement_spectra(marker_sequence(p)), rtol=1e-4, atol=1e-7)
+    m = movement_spectra(marker_sequence(p))
     assert m[100:200, 1].mean() > 10 * m[100:200, 2].mean()     # left arm moves, right does not
 
 
@@ -111,23 +105,10 @@ def test_codebooks_save_and_load_without_pickle(tmp_path):
     assert (loaded.transform(x)[5] == -1).all()
 
 
-def _wave_recording(rng, n_frames, events, f_hz):
-    """Six markers at rest with noise; the left hand waves at `f_hz` around each event frame."""
-    p = np.zeros((n_frames, 6, 3))
-    p[:, :, 1] = np.array([0.0, 0.5, 0.4, 0.2, 0.4, 0.2])
-    p[:, :, 0] = np.array([0.0, 0.0, 0.2, 0.25, -0.2, -0.25])
-    p += 0.002 * rng.normal(size=p.shape)
-    t = np.arange(n_frames) / RATE_HZ
-    for e in events:
-        span = slice(e - 30, e + 30)
-        p[span, 3, 1] += 0.3 + 0.1 * np.sin(2 * np.pi * f_hz * t[span])
-    return _sequence(p)
-
-
 def test_bag_of_motion_features_retrieves_planted_gestures_first():
     rng = np.random.default_rng(4)
-    waves = [_wave_recording(rng, 900, [150, 450, 750], 2.0) for _ in range(2)]
-    others = [_wave_recording(rng, 900, [], 2.0) for _ in range(2)]
+    waves = [wave_recording(rng, 900, [150, 450, 750], 2.0) for _ in range(2)]
+    others = [wave_recording(rng, 900, [], 2.0) for _ in range(2)]
     idx = MotionIndex("bomf", RetrievalConfig(refine=True)).build(waves + others)
     q = idx.query_features(waves[0], 120, 180)
     spans = idx.query(q, allowed=np.array([False, True, True, True]))
@@ -141,8 +122,8 @@ def test_query_expansion_reorders_the_refined_spans_and_keeps_planted_gestures_f
     from dataclasses import replace
 
     rng = np.random.default_rng(4)
-    waves = [_wave_recording(rng, 900, [150, 450, 750], 2.0) for _ in range(3)]
-    others = [_wave_recording(rng, 900, [], 2.0) for _ in range(2)]
+    waves = [wave_recording(rng, 900, [150, 450, 750], 2.0) for _ in range(3)]
+    others = [wave_recording(rng, 900, [], 2.0) for _ in range(2)]
     plain = MotionIndex("bomf", RetrievalConfig()).build(waves + others)
     q = plain.query_features(waves[0], 120, 180)
     allowed = np.array([False, True, True, True, True])

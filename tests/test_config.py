@@ -3,7 +3,7 @@ import pytest
 from rmdb_runtime.config import DEFAULT_CONFIG, load_config
 from rmdb_runtime.errors import ConfigError
 
-from conftest import write_config
+from conftest import write_config, written_yaml
 
 
 def test_shipped_config_runs_the_mock_driver():
@@ -15,12 +15,6 @@ def test_shipped_config_runs_the_mock_driver():
 
 def test_driver_override(tmp_path):
     assert load_config(write_config(tmp_path), driver="serial").driver_name == "serial"
-
-
-def _bad(tmp_path, text):
-    p = tmp_path / "bad.yaml"
-    p.write_text(text)
-    return p
 
 
 @pytest.mark.parametrize("text, pattern", [
@@ -35,26 +29,7 @@ def _bad(tmp_path, text):
     ("executor: [1, 2]\n", r"key 'executor': expected a mapping"),
     ("executor:\n  rate_hz: [\n", r"bad.yaml:\d+: not valid YAML"),
     ("- just\n- a list\n", r"expected a mapping at the top level"),
-])
-def test_bad_config_names_file_line_and_key(tmp_path, text, pattern):
-    with pytest.raises(ConfigError, match=pattern):
-        load_config(_bad(tmp_path, text))
-
-
-def test_missing_config_file(tmp_path):
-    with pytest.raises(ConfigError, match="cannot read config"):
-        load_config(tmp_path / "nope.yaml")
-
-
-def test_layers_item_that_is_a_mapping_is_a_config_error_not_a_traceback(tmp_path):
-    """What hypothesis found (issue 13, item 11): it raised TypeError (unhashable dict)."""
-    path = _bad(tmp_path, "executor:\n  layers: [gaze, {gesture: 1}, face]\n")
-    with pytest.raises(ConfigError, match=r"bad.yaml:2: key 'executor.layers\[1\]': expected a layer name "
-                                          r"\(a non-empty string\), got \{'gesture': 1\}"):
-        load_config(path)
-
-
-@pytest.mark.parametrize("text, pattern", [
+    # every leaf is type-checked
     ("speech:\n  names: [{a: 1}]\n", r"bad.yaml:2: key 'speech.names\[0\]': expected a name"),
     ("speech:\n  names:\n    - Amy\n    - [Bob]\n", r"bad.yaml:4: key 'speech.names\[1\]': expected a name"),
     ("speech:\n  names: Amy\n", r"bad.yaml:2: key 'speech.names': expected a list"),
@@ -69,9 +44,22 @@ def test_layers_item_that_is_a_mapping_is_a_config_error_not_a_traceback(tmp_pat
     ("executor:\n  layers: [gaze, gaze]\n", r"key 'executor.layers': must list distinct layers"),
     ("control:\n  idle_timeout_s: 0\n", r"bad.yaml:2: key 'control.idle_timeout_s': must be positive"),
 ])
-def test_every_leaf_is_type_checked(tmp_path, text, pattern):
+def test_bad_config_names_file_line_and_key(tmp_path, text, pattern):
     with pytest.raises(ConfigError, match=pattern):
-        load_config(_bad(tmp_path, text))
+        load_config(written_yaml(tmp_path, text))
+
+
+def test_missing_config_file(tmp_path):
+    with pytest.raises(ConfigError, match="cannot read config"):
+        load_config(tmp_path / "nope.yaml")
+
+
+def test_layers_item_that_is_a_mapping_is_a_config_error_not_a_traceback(tmp_path):
+    """What hypothesis found (issue 13, item 11): it raised TypeError (unhashable dict)."""
+    path = written_yaml(tmp_path, "executor:\n  layers: [gaze, {gesture: 1}, face]\n")
+    with pytest.raises(ConfigError, match=r"bad.yaml:2: key 'executor.layers\[1\]': expected a layer name "
+                                          r"\(a non-empty string\), got \{'gesture': 1\}"):
+        load_config(path)
 
 
 def test_idle_timeout_is_read_from_the_control_section(tmp_path):

@@ -17,11 +17,7 @@ from rmdb_runtime.errors import ConfigError
 from rmdb_runtime.schema import default_of, doc_of, fields_of
 from rmdb_runtime.yamlio import load_strict_yaml
 
-
-def _written(tmp_path, text):
-    p = tmp_path / "bad.yaml"
-    p.write_text(text)
-    return p
+from conftest import written_yaml
 
 
 def _resolved(value, base: Path):
@@ -39,7 +35,7 @@ def _schema():
 
 
 def test_a_config_without_settings_loads_the_dataclass_defaults(tmp_path):
-    cfg = load_config(_written(tmp_path, "clock: real\n"))
+    cfg = load_config(written_yaml(tmp_path, "clock: real\n"))
     assert cfg.executor == ExecutorConfig()
     assert cfg.transition == TransitionSettings().planner_config()
     for section in ("control", "kv", "rules", "speech", "gaze", "tts", "camera"):
@@ -87,7 +83,7 @@ def test_loaded_configs_refuse_assignment():
 ])
 def test_driver_options_are_checked_per_backend_with_file_line_and_key(tmp_path, text, pattern):
     with pytest.raises(ConfigError, match=pattern):
-        load_config(_written(tmp_path, text))
+        load_config(written_yaml(tmp_path, text))
 
 
 def test_a_dict_given_to_make_driver_is_checked_like_the_config(robot):
@@ -116,7 +112,7 @@ def test_a_dict_given_to_make_driver_is_checked_like_the_config(robot):
 ])
 def test_bounds_and_choices_come_from_the_field_declarations(tmp_path, text, pattern):
     with pytest.raises(ConfigError, match=pattern):
-        load_config(_written(tmp_path, text))
+        load_config(written_yaml(tmp_path, text))
 
 
 def test_reconnect_backoff_follows_the_injected_virtual_clock(robot):

@@ -3,24 +3,17 @@ Playwright driving Debian's chromium headless. The robot renders, a click plays 
 joints move on the stream, stop holds, and nothing is served without the token."""
 
 import json
-import re
-import shutil
-import time
-import urllib.error
-import urllib.request
 
 import numpy as np
 import pytest
 
 from conftest import RealDaemon, write_config
+from console_page import (MOVED_RAD, PAGE_TIMEOUT_MS, console_url, http_status, launch_chromium,
+                          playwright_and_chromium)
 from rmdb_runtime.daemon.console import CONSOLE_COMMANDS, parse_listen, token_matches
 from rmdb_runtime.errors import ConfigError
 
 pytestmark = [pytest.mark.services, pytest.mark.realclock]
-
-CHROMIUM_ARGS = ["--use-angle=swiftshader", "--enable-unsafe-swiftshader"]   # WebGL without a GPU
-PAGE_TIMEOUT_MS = 30_000
-MOVED_RAD = 0.1
 
 
 # ---- no browser ----------------------------------------------------------------------------
@@ -62,14 +55,7 @@ def console_daemon(tmp_path_factory):
     cfg = write_config(tmp, **{"console.listen": "127.0.0.1:0", "rules.idle_s": 3600.0})
     d = RealDaemon(cfg, tmp)
     try:
-        found = None
-        for _ in range(200):
-            found = re.search(r"rmdb console: (http://\S+)\?token=(\S+)", d.log())
-            if found:
-                break
-            time.sleep(0.05)
-        assert found, d.log()
-        d.base_url, d.token = found.group(1), found.group(2)
+        d.base_url, d.token = console_url(d.log, timeout_s=10)
         yield d
     finally:
         d.kill()
@@ -77,12 +63,9 @@ def console_daemon(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def browser():
-    sync_api = pytest.importorskip("playwright.sync_api")
-    chromium = shutil.which("chromium")
-    if not chromium:
-        pytest.skip("chromium is not installed (.ci/run installs it)")
+    sync_api, chromium = playwright_and_chromium()
     with sync_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=chromium, headless=True, args=CHROMIUM_ARGS)
+        b = launch_chromium(p, chromium)
         yield b
         b.close()
 
@@ -102,25 +85,16 @@ def page(browser, console_daemon):
     assert not errors, errors
 
 
-def _status(url, data=None, headers=None):
-    req = urllib.request.Request(url, data=data, headers=headers or {})
-    try:
-        with urllib.request.urlopen(req, timeout=10) as r:
-            return r.status, r.read()
-    except urllib.error.HTTPError as exc:
-        return exc.code, exc.read()
-
-
 def test_every_route_refuses_a_request_without_the_token(console_daemon, browser):
     base, token = console_daemon.base_url, console_daemon.token
     stop = json.dumps({"cmd": "stop"}).encode()
     for path in ("", "static/console.js", "robot.urdf", "ws"):
-        assert _status(base + path)[0] == 401, path
-        assert _status(f"{base}{path}?token={token[:-1]}x")[0] == 401, path
-    assert _status(base + "api/command", stop, {"Content-Type": "application/json"})[0] == 401
+        assert http_status(base + path)[0] == 401, path
+        assert http_status(f"{base}{path}?token={token[:-1]}x")[0] == 401, path
+    assert http_status(base + "api/command", stop, {"Content-Type": "application/json"})[0] == 401
     # the page's cookie opens page and static GETs only: a command needs the token itself
-    assert _status(base + "api/command", stop, {"Cookie": f"rmdb_console={token}"})[0] == 401
-    assert _status(base + "static/console.js", headers={"Cookie": f"rmdb_console={token}"})[0] == 200
+    assert http_status(base + "api/command", stop, {"Cookie": f"rmdb_console={token}"})[0] == 401
+    assert http_status(base + "static/console.js", headers={"Cookie": f"rmdb_console={token}"})[0] == 200
     assert console_daemon.status()["executor"]["holding"] is False   # none of those stops reached it
     context = browser.new_context()
     response = context.new_page().goto(base)
@@ -132,7 +106,7 @@ def test_commands_take_the_control_sockets_path_and_refusals(console_daemon):
     base, headers = console_daemon.base_url, {"X-RMDB-Token": console_daemon.token}
 
     def post(body):
-        code, text = _status(base + "api/command", json.dumps(body).encode(), headers)
+        code, text = http_status(base + "api/command", json.dumps(body).encode(), headers)
         return code, json.loads(text)
 
     code, reply = post({"cmd": "gesture", "args": {"name": "NO_SUCH_GESTURE"}})
@@ -197,12 +171,12 @@ def test_metrics_are_served_in_the_prometheus_text_format_with_the_token(console
     from prometheus_client.parser import text_string_to_metric_families
 
     base, token = console_daemon.base_url, console_daemon.token
-    assert _status(base + "metrics")[0] == 401
-    code, body = _status(base + "metrics", headers={"Authorization": f"Bearer {token}"})
+    assert http_status(base + "metrics")[0] == 401
+    code, body = http_status(base + "metrics", headers={"Authorization": f"Bearer {token}"})
     assert code == 200
     families = {f.name: f for f in text_string_to_metric_families(body.decode())}
     ticks = families["rmdb_executor_ticks"].samples[0].value
     assert ticks > 0 and "rmdb_executor_tick_lateness_seconds" in families
-    code, again = _status(f"{base}metrics?token={token}")
+    code, again = http_status(f"{base}metrics?token={token}")
     later = {f.name: f for f in text_string_to_metric_families(again.decode())}
     assert later["rmdb_executor_ticks"].samples[0].value >= ticks

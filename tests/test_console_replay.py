@@ -5,24 +5,19 @@ the page's robot, the replayed utterance is in the transcript, and a gesture cli
 
 import asyncio
 import json
-import re
-import shutil
 import signal
 import subprocess
 import sys
-import time
-import urllib.error
-import urllib.request
 
 import pytest
 
 from conftest import REPO, stop_runtime, wait_ready, write_config
+from console_page import (MOVED_RAD, PAGE_TIMEOUT_MS, console_url, http_status, launch_chromium,
+                          playwright_and_chromium)
+
 
 pytestmark = [pytest.mark.services, pytest.mark.realclock]
 
-CHROMIUM_ARGS = ["--use-angle=swiftshader", "--enable-unsafe-swiftshader"]   # WebGL without a GPU
-PAGE_TIMEOUT_MS = 30_000
-MOVED_RAD = 0.1
 SENTENCE = "what is your name"
 RECORD_S = 3.0
 
@@ -53,20 +48,8 @@ def _record_session(tmp_path):
     return cfg, path
 
 
-def _status(url, data=None, headers=None):
-    req = urllib.request.Request(url, data=data, headers=headers or {})
-    try:
-        with urllib.request.urlopen(req, timeout=10) as r:
-            return r.status, r.read()
-    except urllib.error.HTTPError as exc:
-        return exc.code, exc.read()
-
-
 def test_a_replayed_session_drives_the_console_and_its_controls_are_refused(tmp_path):
-    sync_api = pytest.importorskip("playwright.sync_api")
-    chromium = shutil.which("chromium")
-    if not chromium:
-        pytest.skip("chromium is not installed (.ci/run installs it)")
+    sync_api, chromium = playwright_and_chromium()
     cfg, session = _record_session(tmp_path)
     log = tmp_path / "replay.log"
     with open(log, "w") as err:
@@ -76,22 +59,16 @@ def test_a_replayed_session_drives_the_console_and_its_controls_are_refused(tmp_
     try:
         with sync_api.sync_playwright() as p:
             # chromium starts while the CLI loads the config and the library
-            browser = p.chromium.launch(executable_path=chromium, headless=True, args=CHROMIUM_ARGS)
-            found = None
-            deadline = time.monotonic() + 60
-            while not found and time.monotonic() < deadline and proc.poll() is None:
-                found = re.search(r"rmdb console: (http://\S+)\?token=(\S+)", log.read_text())
-                time.sleep(0.05)
-            assert found, log.read_text()
-            base, token = found.group(1), found.group(2)
+            browser = launch_chromium(p, chromium)
+            base, token = console_url(log.read_text, timeout_s=60, alive=lambda: proc.poll() is None)
             # the token rules are the live console's
-            assert _status(base)[0] == 401 and _status(base + "robot.urdf")[0] == 401
+            assert http_status(base)[0] == 401 and http_status(base + "robot.urdf")[0] == 401
             headers = {"X-RMDB-Token": token}
-            code, body = _status(base + "api/command", json.dumps({"cmd": "stop"}).encode(), headers)
+            code, body = http_status(base + "api/command", json.dumps({"cmd": "stop"}).encode(), headers)
             assert code == 409 and json.loads(body)["error"]["message"].startswith("replay: no robot")
-            code, body = _status(base + "api/command", json.dumps({"cmd": "shutdown"}).encode(), headers)
+            code, body = http_status(base + "api/command", json.dumps({"cmd": "shutdown"}).encode(), headers)
             assert code == 403   # not a console command at all
-            code, body = _status(base + "api/command", json.dumps({"cmd": "ping"}).encode(), headers)
+            code, body = http_status(base + "api/command", json.dumps({"cmd": "ping"}).encode(), headers)
             assert code == 200 and json.loads(body)["result"]["started"] is False   # nobody watches yet
             page = browser.new_page(viewport={"width": 1024, "height": 640})
             errors = []
@@ -125,7 +102,7 @@ def test_a_replayed_session_drives_the_console_and_its_controls_are_refused(tmp_
             assert "replay: no robot" in page.text_content("#reply")
             browser.close()
         assert not errors, errors
-        code, body = _status(base + "api/command", json.dumps({"cmd": "ping"}).encode(), headers)
+        code, body = http_status(base + "api/command", json.dumps({"cmd": "ping"}).encode(), headers)
         assert json.loads(body)["result"]["started"] is True
     finally:
         proc.send_signal(signal.SIGTERM)

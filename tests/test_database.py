@@ -50,16 +50,26 @@ def test_authored_build_is_deterministic_and_measures_parameters_by_kinematics(r
     assert shake.param_names == ("l",) and 0.3 < shake.params.min() < shake.params.max() < 1.3
 
 
-def test_a_bad_build_specification_names_its_file_and_key(tmp_path):
+@pytest.mark.parametrize("text, message", [
+    ("captures: [{source: 'bvh:x'}]\ncaptured:\n  BOW: {reference: 'wav:bow.wav'}\n",
+     r"build.yaml: captured.BOW.reference: expected FORMAT:FILE"),
+    ("captured:\n  BOW: {reference: 'bvh:a.bvh', labelled: ['bvh:b.bvh@3-2']}\n",
+     r"build.yaml: captured.BOW.labelled\[0\]: the span must end after it starts"),
+    ("captured:\n  POINT: {reference: ['bvh:a.bvh', 'wav:b.wav']}\n",
+     r"build.yaml: captured.POINT.reference\[1\]: expected FORMAT:FILE"),
+    ("captured:\n  POINT: {reference: 'bvh:a.bvh', fill: 'yes'}\n",
+     r"build.yaml: captured.POINT.fill: expected true or false"),
+    ("captured:\n  POINT: {reference: 'bvh:a.bvh', max_stretch: 0.5}\n",
+     r"build.yaml: captured.POINT.max_stretch: expected a number above 1.0"),
+    ("max_stretch: 0\ncaptured: {}\n", r"build.yaml: max_stretch: expected a time stretch >= 1"),
+])
+def test_a_bad_build_specification_names_its_file_and_key(tmp_path, text, message):
     from rmdb_runtime.errors import RmdbError
     from rmdb_runtime.motiondb.build_spec import load_build_spec
 
     bad = tmp_path / "build.yaml"
-    bad.write_text("captures: [{source: 'bvh:x'}]\ncaptured:\n  BOW: {reference: 'wav:bow.wav'}\n")
-    with pytest.raises(RmdbError, match=r"build.yaml: captured.BOW.reference: expected FORMAT:FILE"):
-        load_build_spec(bad, tmp_path)
-    bad.write_text("captured:\n  BOW: {reference: 'bvh:a.bvh', labelled: ['bvh:b.bvh@3-2']}\n")
-    with pytest.raises(RmdbError, match=r"captured.BOW.labelled\[0\]: the span must end after it starts"):
+    bad.write_text(text)
+    with pytest.raises(RmdbError, match=message):
         load_build_spec(bad, tmp_path)
 
 

@@ -13,34 +13,18 @@ from rmdb_runtime.errors import RmdbError
 from rmdb_runtime.motion.classify.match_web import subsequence_dtw
 from rmdb_runtime.motion.classify.evaluation import TaggedRecording, load_msrc12, query_span, score_ranking, searched
 from rmdb_runtime.motion.classify.retrieval import MotionIndex, RetrievalConfig, describe
-from rmdb_runtime.motion.mocap import MarkerSequence
 from rmdb_runtime.motiondb.index import add_to_index, build_index, check_index_covers, open_index
 
-RATE_HZ = 30.0
+from synthetic_motion import RATE_HZ, wave_recording
+
 EVENTS = [150, 450, 750]
-
-
-def _wave_recording(rng, n_frames, events, f_hz=2.0):
-    """Six markers at rest with noise; the left hand waves around each event frame."""
-    p = np.zeros((n_frames, 6, 3))
-    p[:, :, 1] = np.array([0.0, 0.5, 0.4, 0.2, 0.4, 0.2])
-    p[:, :, 0] = np.array([0.0, 0.0, 0.2, 0.25, -0.2, -0.25])
-    p += 0.002 * rng.normal(size=p.shape)
-    t = np.arange(n_frames) / RATE_HZ
-    for e in events:
-        span = slice(e - 30, e + 30)
-        p[span, 3, 1] += 0.3 + 0.1 * np.sin(2 * np.pi * f_hz * t[span])
-    names = tuple(f"m{k}" for k in range(6))
-    return MarkerSequence(p, RATE_HZ, names, source="synthetic",
-                          subsets={"torso": names[0:2], "arm_l": names[2:4], "arm_r": names[4:6]},
-                          end_effectors=(names[1], names[3], names[5]))
 
 
 def test_thesis_protocol_searches_everyone_and_leaves_out_only_the_query_span():
     rng = np.random.default_rng(4)
-    recs = [TaggedRecording(_wave_recording(rng, 900, EVENTS), "p01", "G1", np.array(EVENTS)),
-            TaggedRecording(_wave_recording(rng, 900, EVENTS), "p02", "G1", np.array(EVENTS)),
-            TaggedRecording(_wave_recording(rng, 900, []), "p02", "G2", np.array([300]))]
+    recs = [TaggedRecording(wave_recording(rng, 900, EVENTS), "p01", "G1", np.array(EVENTS)),
+            TaggedRecording(wave_recording(rng, 900, EVENTS), "p02", "G1", np.array(EVENTS)),
+            TaggedRecording(wave_recording(rng, 900, []), "p02", "G2", np.array([300]))]
     assert searched(recs, 0, "thesis").tolist() == [True, True, True]     # the query's own recording too
     idx = MotionIndex("bomf").build([r.seq for r in recs])
     a, b = query_span(recs[0].tags, 1, RATE_HZ, 900)

@@ -65,32 +65,32 @@ def test_config_just_over_the_size_limit_is_refused(tmp_path):
         load_config(path)
 
 
-def test_duplicate_config_key_names_file_line_and_key_path(tmp_path):
+@pytest.mark.parametrize("text, pattern", [
+    ("executor:\n  rate_hz: 30\n  blend_frames: 10\n  rate_hz: 1\n",
+     r"dup.yaml:4: key 'executor.rate_hz': duplicate key \(first at line 2\)"),
+    ("executor:\n  rate_hz: 30\ngaze: {}\nexecutor:\n  rate_hz: 1\n",
+     r"dup.yaml:4: key 'executor': duplicate key \(first at line 1\)"),
+    ("rules:\n  locations: {desk: [1, 2, 3], desk: [0, 0, 0]}\n",
+     r"dup.yaml:2: key 'rules.locations.desk': duplicate key"),
+], ids=["key", "section", "flow-mapping-on-one-line"])
+def test_duplicate_config_key_names_file_line_and_key_path(tmp_path, text, pattern):
     path = tmp_path / "dup.yaml"
-    path.write_text("executor:\n  rate_hz: 30\n  blend_frames: 10\n  rate_hz: 1\n")
-    with pytest.raises(ConfigError, match=r"dup.yaml:4: key 'executor.rate_hz': duplicate key \(first at line 2\)"):
+    path.write_text(text)
+    with pytest.raises(ConfigError, match=pattern):
         load_config(path)
 
 
-def test_duplicate_section_is_refused(tmp_path):
-    path = tmp_path / "dup.yaml"
-    path.write_text("executor:\n  rate_hz: 30\ngaze: {}\nexecutor:\n  rate_hz: 1\n")
-    with pytest.raises(ConfigError, match=r"dup.yaml:4: key 'executor': duplicate key \(first at line 1\)"):
-        load_config(path)
-
-
-def test_duplicate_key_in_a_flow_mapping_on_one_line_is_refused(tmp_path):
-    path = tmp_path / "dup.yaml"
-    path.write_text("rules:\n  locations: {desk: [1, 2, 3], desk: [0, 0, 0]}\n")
-    with pytest.raises(ConfigError, match=r"dup.yaml:2: key 'rules.locations.desk': duplicate key"):
-        load_config(path)
-
-
-def test_duplicate_key_in_a_scenario_event_names_file_line_and_key(tmp_path):
+@pytest.mark.parametrize("text, pattern", [
+    ("name: x\nevents:\n  - {t: 0.5, arrive: amy, at: [0, 1, 1]}\n  - t: 1.0\n    say: hello\n    by: amy\n"
+     "    say: goodbye\n", r"s.yaml:7: key 'events\[1\].say': duplicate key \(first at line 5\)"),
+    ("events:\n  - {t: .nan, arrive: amy, at: [0, 1, 1]}\n", r"s.yaml:2: event 1: 't' must be a finite number"),
+    ("events:\n  - {t: 0, arrive: amy, at: [0, .inf, 1]}\n",
+     r"s.yaml:2: event 1: 'at': expected \[x, y, z\] in metres \(finite"),
+], ids=["duplicate-key", "nan-time", "infinite-position"])
+def test_a_bad_scenario_event_names_file_line_and_key(tmp_path, text, pattern):
     path = tmp_path / "s.yaml"
-    path.write_text("name: x\nevents:\n  - {t: 0.5, arrive: amy, at: [0, 1, 1]}\n"
-                    "  - t: 1.0\n    say: hello\n    by: amy\n    say: goodbye\n")
-    with pytest.raises(ScenarioError, match=r"s.yaml:7: key 'events\[1\].say': duplicate key \(first at line 5\)"):
+    path.write_text(text)
+    with pytest.raises(ScenarioError, match=pattern):
         load_scenario(path)
 
 
@@ -108,17 +108,3 @@ def test_key_lines_cover_keys_and_sequence_items(tmp_path):
     assert doc.data == {"a": {"b": [1, {"c": 2}]}}
     assert doc.lines[("a", "b", 1, "c")] == 4 and doc.line(("a", "b", 0, "nope")) == 3
     assert format_key_path(("a", "b", 1, "c")) == "a.b[1].c"
-
-
-def test_scenario_with_a_nan_time_is_refused(tmp_path):
-    path = tmp_path / "s.yaml"
-    path.write_text("events:\n  - {t: .nan, arrive: amy, at: [0, 1, 1]}\n")
-    with pytest.raises(ScenarioError, match=r"s.yaml:2: event 1: 't' must be a finite number"):
-        load_scenario(path)
-
-
-def test_scenario_position_with_infinity_is_refused(tmp_path):
-    path = tmp_path / "s.yaml"
-    path.write_text("events:\n  - {t: 0, arrive: amy, at: [0, .inf, 1]}\n")
-    with pytest.raises(ScenarioError, match=r"s.yaml:2: event 1: 'at': expected \[x, y, z\] in metres \(finite"):
-        load_scenario(path)
