@@ -1,7 +1,9 @@
 import asyncio
+import json
 import os
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -87,6 +89,29 @@ def written_yaml(tmp_path: Path, text: str, name: str = "bad.yaml") -> Path:
     path = tmp_path / name
     path.write_text(text)
     return path
+
+
+def recv_lines(conn, lines: int = 1) -> bytes:
+    """What `conn` sends until `lines` newlines have come or it hangs up."""
+    buf = b""
+    while buf.count(b"\n") < lines:
+        chunk = conn.recv(65536)
+        if not chunk:
+            break
+        buf += chunk
+    return buf
+
+
+def raw_exchange(path, payload: bytes, replies: int = 1, timeout_s: float = 5.0) -> list:
+    """`payload` sent as is on the control socket at `path` (no client library between: the
+    test sends what a client would not), and the first `replies` reply lines, parsed."""
+    with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
+        s.settimeout(timeout_s)
+        s.connect(str(path))
+        s.sendall(payload)
+        buf = recv_lines(s, replies)
+    assert buf, f"no reply to {payload[:60]!r}"
+    return [json.loads(line) for line in buf.splitlines()]
 
 
 def rmdb(*args, timeout=30, check=False):

@@ -12,7 +12,7 @@ import pytest
 from rmdb_runtime.cli import main
 from rmdb_runtime.cli.status_text import status_lines
 
-from conftest import REPO, write_config
+from conftest import REPO, recv_lines, write_config
 
 HEAVY = ("numpy", "scipy", "numba", "rmdb_runtime.motion.planning", "rmdb_runtime.daemon.planners")
 
@@ -35,13 +35,7 @@ class FakeDaemon:
             except OSError:
                 return
             with conn:
-                buf = b""
-                while not buf.endswith(b"\n"):
-                    chunk = conn.recv(65536)
-                    if not chunk:
-                        break
-                    buf += chunk
-                req = json.loads(buf)
+                req = json.loads(recv_lines(conn))
                 self.requests.append(req)
                 conn.sendall(json.dumps({"id": req["id"], "ok": True,
                                          "result": self.results.get(req["cmd"], {})}).encode() + b"\n")

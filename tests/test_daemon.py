@@ -12,7 +12,7 @@ import numpy as np
 
 from rmdb_runtime.client import request
 
-from conftest import rmdb, write_config
+from conftest import raw_exchange, rmdb, write_config
 
 
 def test_cli_without_a_daemon_fails_with_a_clear_message(tmp_path):
@@ -46,21 +46,6 @@ def test_gesture_status_and_stop_through_the_cli(daemon):
     assert proc.poll() is None
 
 
-def _raw_exchange(path, payload: bytes, replies: int, timeout=5.0):
-    s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
-    s.settimeout(timeout)
-    s.connect(str(path))
-    s.sendall(payload)
-    buf = b""
-    while buf.count(b"\n") < replies:
-        chunk = s.recv(65536)
-        if not chunk:
-            break
-        buf += chunk
-    s.close()
-    return [json.loads(line) for line in buf.splitlines()]
-
-
 def test_garbage_on_the_control_socket_gets_error_replies_and_the_daemon_lives(daemon):
     cfg, proc, tmp = daemon
     sock = tmp / "control.sock"
@@ -78,14 +63,14 @@ def test_garbage_on_the_control_socket_gets_error_replies_and_the_daemon_lives(d
         (b'{"cmd": "gesture", "args": {"name": "NOPE"}}\n', "bad_params"),
     ]
     for payload, code in cases:
-        (reply,) = _raw_exchange(sock, payload, 1)
+        (reply,) = raw_exchange(sock, payload, 1)
         assert reply["ok"] is False and reply["error"]["code"] == code, (payload, reply)
     # a 1 MB line: one too_long reply, then the same connection still works
-    replies = _raw_exchange(sock, b"x" * 1_000_000 + b"\n" + b'{"id": 9, "cmd": "ping"}\n', 2)
+    replies = raw_exchange(sock, b"x" * 1_000_000 + b"\n" + b'{"id": 9, "cmd": "ping"}\n', 2)
     assert replies[0]["error"]["code"] == "too_long"
     assert replies[1]["id"] == 9 and replies[1]["ok"]
     # several requests in one write, and a client that hangs up mid-line
-    replies = _raw_exchange(sock, b'{"id": 1, "cmd": "ping"}\n{"id": 2, "cmd": "ping"}\n', 2)
+    replies = raw_exchange(sock, b'{"id": 1, "cmd": "ping"}\n{"id": 2, "cmd": "ping"}\n', 2)
     assert [r["id"] for r in replies] == [1, 2]
     s = socket.socket(socket.AF_UNIX)
     s.connect(str(sock))

@@ -10,6 +10,7 @@ import pytest
 
 from rmdb_runtime.client import request
 
+from conftest import raw_exchange
 
 pytestmark = pytest.mark.realclock
 
@@ -20,20 +21,9 @@ def short_idle_daemon(real_daemon):
     yield d.sock, d.proc, d.tmp, d
 
 
-def _exchange(sock, payload: bytes):
-    s = socket.socket(socket.AF_UNIX)
-    s.settimeout(10)
-    s.connect(str(sock))
-    s.sendall(payload + b"\n")
-    buf = b""
-    while not buf.endswith(b"\n"):
-        chunk = s.recv(65536)
-        if not chunk:
-            break
-        buf += chunk
-    s.close()
-    assert buf, f"no reply to {payload[:60]!r}"
-    return json.loads(buf)
+def _exchange(sock, payload: bytes) -> dict:
+    (reply,) = raw_exchange(sock, payload + b"\n", timeout_s=10)
+    return reply
 
 
 HOSTILE = [

@@ -21,22 +21,15 @@ def alias_bomb(levels: int = 9) -> str:
     return "\n".join(lines) + "\n"
 
 
-def test_alias_bomb_config_is_refused_within_a_second(tmp_path):
+@pytest.mark.parametrize("load, error", [(load_config, ConfigError), (load_scenario, ScenarioError)],
+                         ids=["config", "scenario"])
+def test_an_alias_bomb_is_refused_within_a_second(tmp_path, load, error):
     path = tmp_path / "bomb.yaml"
     path.write_text(alias_bomb())
     assert path.stat().st_size < 1024
     t0 = time.perf_counter()
-    with pytest.raises(ConfigError, match=r"bomb.yaml:1: YAML anchors and aliases are not allowed"):
-        load_config(path)
-    assert time.perf_counter() - t0 < 1.0
-
-
-def test_alias_bomb_scenario_is_refused_within_a_second(tmp_path):
-    path = tmp_path / "bomb.yaml"
-    path.write_text(alias_bomb())
-    t0 = time.perf_counter()
-    with pytest.raises(ScenarioError, match=r"bomb.yaml:1: YAML anchors and aliases"):
-        load_scenario(path)
+    with pytest.raises(error, match=r"bomb.yaml:1: YAML anchors and aliases are not allowed"):
+        load(path)
     assert time.perf_counter() - t0 < 1.0
 
 
