@@ -61,6 +61,9 @@ def test_metrics_after_the_daemon_played_gestures_and_answered(tmp_path):
     assert s[("rmdb_executor_planning_seconds_count", ())] == sum(plans.values())
     assert s[("rmdb_interactions_total", (("rule", rec["rule"]),))] == 1
     assert s[("rmdb_driver_up", ())] == 1.0 and s[("rmdb_driver_reconnects_total", ())] == 0
-    assert s[("rmdb_driver_frames_total", (("outcome", "written"),))] == ticks
+    # every tick writes one frame; a StallGuard's keep-alive frames (the tick loop stalled on a
+    # loaded machine) are written too and counted apart
+    hold = s[("rmdb_driver_frames_total", (("outcome", "hold"),))]
+    assert s[("rmdb_driver_frames_total", (("outcome", "written"),))] == ticks + hold
     assert ("rmdb_executor_clamped_channels_total", (("limit", "velocity"),)) in s
     assert code == 0 and _samples(cli_text)[("rmdb_executor_ticks_total", ())] >= ticks
