@@ -19,6 +19,7 @@ executor:
   clamp_log_interval_s: 5.0   # clamps are counted always, logged at most this often
   planner: process            # transitions planned in a worker process | thread | inline | blend (no planner)
   plan_lookahead_ticks: 2     # planning time (ticks) for a transition; its lead frames go first
+  realtime_priority: 50       # the event loop at SCHED_FIFO 50 (as ros2_control's loop); 0: off. Not permitted: a warning, normal scheduling
 
 transition:                   # interruptible motion planning (thesis 3.5.4)
   blend_threshold_rad: 0.35   # closer than this to B's start: the Motion Graph blend

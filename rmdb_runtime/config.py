@@ -69,6 +69,9 @@ class ExecutorConfig:
                            choices=("process", "thread", "inline", "blend"))
     plan_lookahead_ticks: int = setting(2, "ticks a transition has to be planned (its checked lead frames go out meanwhile)",
                                         gt=0)
+    realtime_priority: int = setting(0, "the event loop (which ticks) at SCHED_FIFO this priority "
+                                        "(1-99; 0: the normal scheduler); refused: a warning, and the "
+                                        "normal scheduler (daemon/realtime.py)", min=0, max=99)
 
 
 @dataclass(frozen=True)

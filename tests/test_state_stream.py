@@ -203,3 +203,51 @@ def test_rmdb_watch_prints_the_stream_and_a_stuck_socket_reader_is_dropped_while
     stuck.close()
     assert request(d.sock, "ping")["ok"]
     d.alive()
+
+
+
+def test_a_subscriber_at_the_tick_rate_gets_a_sample_every_period_through_jitter_and_short_stalls():
+    """The sampler waits for the mid-slack moment nearest each due time. It waited for the
+    first one after it: a tick later than the one before, or a loop stall shorter than a
+    period, pushed a tick-rate subscriber's sample a whole period on and lost it (90 % of
+    30 Hz here on the old code; 96.6 % measured to a browser). A stall of a period or more
+    loses samples (no late burst of them) and counts them as coalesced."""
+    import random
+
+    from rmdb_runtime.daemon.state_stream import StateStream
+
+    period_s, seconds = 1.0 / 30.0, 5.0
+    lateness_s = [random.Random(k).uniform(0.0, 0.015) for k in range(int(2 * seconds / period_s))]
+    t0 = time.monotonic()
+
+    def tick_phase():   # each tick late by 0-15 ms (a loaded machine)
+        k = int((time.monotonic() - t0) // period_s)
+        return t0 + k * period_s + lateness_s[k], period_s
+
+    async def main() -> tuple[int, int]:
+        stream = StateStream(lambda topics: {t: {} for t in topics}, time.monotonic, 30.0, tick_phase)
+        sub = stream.subscribe(["joints"], rate_hz=30.0)
+        got = 0
+
+        async def count():
+            nonlocal got
+            async for _msg in sub:
+                got += 1
+
+        async def stalls():   # the loop blocked 0-50 ms every 50-300 ms
+            rng = random.Random(1)
+            while True:
+                await asyncio.sleep(rng.uniform(0.05, 0.3))
+                time.sleep(rng.uniform(0.0, 0.05))
+
+        async with asyncio.TaskGroup() as tg:
+            tasks = [tg.create_task(stream.run()), tg.create_task(count()), tg.create_task(stalls())]
+            await asyncio.sleep(seconds)
+            for task in tasks:
+                task.cancel()
+        return got, stream.coalesced
+
+    got, coalesced = asyncio.run(main())
+    expected = seconds / period_s
+    assert got + coalesced >= expected - 2, (got, coalesced)   # every period sampled or counted
+    assert got >= 0.95 * expected, (got, coalesced)

@@ -9,13 +9,19 @@ MAX_LISTED_CHANNELS = 8   # a longer vector is summarised, not printed whole
 def status_lines(st: dict) -> list[str]:
     ex, drv = st["executor"], st["driver"]
     layers = ", ".join(f"{k}={v or '-'}" for k, v in ex["layers"].items())
-    lines = [
-        f"daemon pid {st['pid']}, up {st['uptime_s']:.0f} s, {st['rss_mb']:.0f} MB, clock {st['clock']}",
+    lines = [f"daemon pid {st['pid']}, up {st['uptime_s']:.0f} s, {st['rss_mb']:.0f} MB, clock {st['clock']}"]
+    if ex["holding"]:   # what the operator must know first: the robot holds, and why
+        lines.append(f"HOLDING: {ex['hold_reason']}" + ("; `rmdb resume` (or a gesture) lifts it"
+                                                       if ex.get("hold_sticky") else ""))
+    lines += [
         f"driver {drv['backend']}: {drv['state']}, {drv['frames_written']} frames written, "
         f"{drv['frames_dropped']} dropped, {drv['errors']} errors"
         + (f", last error: {drv['last_error']}" if drv["last_error"] else ""),
-        f"motion: {layers}" + (f"; HOLDING ({ex['hold_reason']})" if ex["holding"] else ""),
+        f"motion: {layers}",
     ]
+    sched = st.get("scheduling")
+    if sched:
+        lines.append(_scheduling_line(sched))
     measured = st.get("measured", drv.get("measured", _ABSENT))
     if measured is not _ABSENT:
         if isinstance(ex.get("commanded"), dict):   # the two side by side, same parts
@@ -51,6 +57,19 @@ def status_lines(st: dict) -> list[str]:
 
 
 _ABSENT = object()
+
+
+def _scheduling_line(sched: dict) -> str:
+    """The event loop's scheduling in force, and why it is not what was asked when refused."""
+    text = f"scheduling: {sched['policy']}" + (f" priority {sched['priority']}" if sched["priority"] else "")
+    if sched.get("error"):
+        text += f" (NOT real-time: {sched['error']})"
+    elif sched["requested_priority"] == 0:
+        text += " (executor.realtime_priority 0: off)"
+    throttle = sched.get("throttling")
+    if sched["priority"] and throttle:
+        text += f"; RT throttling {throttle['max_share']:.0%} of a core"
+    return text
 
 
 def _measured_line(measured) -> str:

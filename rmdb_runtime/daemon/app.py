@@ -45,6 +45,7 @@ from ..kv import KVError, open_store
 from .performer import Performer
 from .planners import effective_planner, make_planner
 from .presence import PresenceTracker
+from . import realtime
 from ..robot import load_description
 from ..robot.collision import SelfCollisionChecker
 from ..bounded import BoundedWorker
@@ -147,6 +148,7 @@ class Runtime:
         self._signals = 0
         self.notifier = SystemdNotifier()
         self.tick_stalls = 0  # watchdog periods in which the executor did not tick
+        self.scheduling = realtime.Scheduling(config.executor.realtime_priority)   # set in run()
 
     async def run(self) -> int:
         sys.setswitchinterval(GIL_SWITCH_INTERVAL_S)
@@ -174,6 +176,12 @@ class Runtime:
         gc.collect()
         gc.freeze()
         self.presence.store = self.kv
+        # real-time from here (start-up's loading and compiling done): the loop that ticks, only
+        # on the real clock (a virtual clock runs flat out: at SCHED_FIFO it would hog a core)
+        if not isinstance(self.clock, VirtualClock):
+            self.scheduling = realtime.enter(self.config.executor.realtime_priority)
+        elif self.scheduling.requested_priority:
+            self.scheduling.error = "virtual clock: never real-time (it runs as fast as it can)"
         try:
             await self.control.start()
             if self.console is not None:
@@ -217,6 +225,7 @@ class Runtime:
             self.interaction_log.close()
             for sig in (signal.SIGTERM, signal.SIGINT):
                 loop.remove_signal_handler(sig)
+            self.scheduling.leave()
         s = self.executor.status()
         log.info("stopped after %d ticks (%d missed, %d clamped)", s["ticks"], s["missed"],
                  s["clamped_ticks"])
@@ -560,7 +569,7 @@ class Runtime:
     def stop(self, reason: str = "stop command") -> None:
         """Immediate safe hold at the commanded pose; it sticks (rules cannot lift it) until
         an operator resumes (`resume`, or `gesture`)."""
-        self.executor.stop(reason)
+        self.executor.stop(reason, operator=True)
 
     def resume(self) -> bool:
         """An operator lifts a hold; False when there was none. RequestError driver_fault
@@ -602,6 +611,7 @@ class Runtime:
             "driver": driver,
             "executor": executor,
             "planner": self.planner_choice,
+            "scheduling": self.scheduling.status(),
             "gestures": len(self.library.names()),
             "control": {"requests": self.control.requests, "errors": self.control.errors,
                         "watching": self.control.streams, "watch_dropped": self.control.streams_dropped},

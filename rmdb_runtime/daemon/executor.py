@@ -260,6 +260,7 @@ class Executor:
         self.holding = False
         self.hold_reason: str | None = None
         self.hold_sticky = False  # only an operator's play(resume=True) or resume() lifts it
+        self.operator_hold: str | None = None   # an operator's stop in force: said first in hold_reason
         self._base_from = self.neutral.copy()
         self._base_path: np.ndarray | None = None  # frames easing the base pose
         self._base_k = 0
@@ -337,22 +338,33 @@ class Executor:
                 lay.next[0]._finish(outcome)
             lay.track, lay.releases, lay.queue, lay.pending, lay.next = None, [], [], None, None
 
-    def stop(self, reason: str = "stop command", sticky: bool = True) -> None:
+    def stop(self, reason: str = "stop command", sticky: bool = True, operator: bool = False) -> None:
         """Immediate safe hold at the current commanded pose; always accepted. A sticky hold
-        (the default: operator stops, driver faults) lasts until an operator resumes."""
+        (the default: operator stops, driver faults) lasts until an operator resumes. operator:
+        an operator's stop, which hold_reason names first until resumed, whatever happens after
+        (a driver fault and its reconnection are told after it: the hold is what the operator
+        must know)."""
+        if operator:
+            self.operator_hold = reason
         self._clear_layers("stopped")
         if self._base_done is not None and not self._base_done.done():
             self._base_done.set_result("stopped")
         self._base_path = None
         self._base_from = self.position.copy()
         self.velocity[:] = 0.0
-        self.holding, self.hold_reason = True, reason
+        self.holding, self.hold_reason = True, self._hold_text(reason)
         self.hold_sticky = sticky or self.hold_sticky  # a later planner hold keeps it sticky
         log.warning("safe hold: %s", reason)
         try:
             self.driver.safe_stop(self.position)
         except Exception as exc:  # noqa: BLE001 - a stop must never raise
             log.error("driver safe_stop failed: %s", exc)
+
+    def _hold_text(self, reason: str) -> str:
+        """hold_reason: an operator's stop in force first, then what happened since."""
+        if self.operator_hold is None or reason == self.operator_hold:
+            return reason
+        return f"{self.operator_hold} (operator stop; since then: {reason})"
 
     def resume(self) -> bool:
         """An operator lifts the hold: the base pose eases from where the robot holds back to
@@ -369,6 +381,7 @@ class Executor:
         """Let go of every layer and ease the whole robot to its neutral pose (min-jerk)."""
         self._clear_layers("cancelled")
         self.holding, self.hold_reason, self.hold_sticky = False, None, False
+        self.operator_hold = None
         dur = min_jerk_duration(self.position, self.neutral, self.robot.velocity_limit,
                                 self.config.shutdown_ease_s if min_duration_s is None else min_duration_s)
         done = self._ease_base(self.position, self.neutral, dur)
@@ -404,7 +417,7 @@ class Executor:
         s = self.stats.summary()
         s.update({
             "rate_hz": self.config.rate_hz, "holding": self.holding, "hold_reason": self.hold_reason,
-            "hold_sticky": self.hold_sticky,
+            "hold_sticky": self.hold_sticky, "operator_hold": self.operator_hold,
             "faulted": self.driver.state == "fault", "reconnections": self.reconnections,
             "stall_guard": self.guard.status() if self.guard is not None else None,
             "interruptible": self.config.interruptible,
@@ -857,6 +870,7 @@ class Executor:
     def _resume(self) -> None:
         """Leave a safe hold: the base pose eases from where the robot holds back to neutral."""
         self.holding, self.hold_reason, self.hold_sticky = False, None, False
+        self.operator_hold = None
         dur = min_jerk_duration(self.position, self.neutral, self.robot.velocity_limit,
                                 self.config.handback_s)
         self._ease_base(self.position.copy(), self.neutral, dur)
@@ -915,6 +929,6 @@ class Executor:
         self.velocity[:] = 0.0
         self._base_from = self.position.copy()
         self.reconnections += 1
-        self.hold_reason = "driver fault cleared (reconnected): holding until an operator resumes"
+        self.hold_reason = self._hold_text("driver fault cleared (reconnected): holding until an operator resumes")
         log.warning("driver reconnected; holding at the robot's %s state",
                     "measured" if measured is not None else "last commanded")

@@ -78,6 +78,7 @@ class Subscription:
         self.period_s = 1.0 / rate_hz
         self.queue_len = queue_len
         self.delivered = 0          # messages handed to the iterator
+        self.coalesced = 0          # samples never taken: the loop stalled past them (see _sample_due)
         self.dropped_reason: str | None = None
         self.next_due_s = 0.0       # monotonic time its next sample is due
         self._stream = stream
@@ -178,6 +179,7 @@ class StateStream:
         self.subscribers: list[Subscription] = []
         self.dropped = 0            # subscribers dropped for not keeping up
         self.samples = 0
+        self.coalesced = 0          # samples skipped over a loop stall longer than a period (all subscribers)
         self.sample_s_max = 0.0     # the slowest sampling pass (it runs between ticks)
         self._changed = asyncio.Event()
 
@@ -231,7 +233,9 @@ class StateStream:
                 self._changed.clear()
                 await self._changed.wait()
                 continue
-            wake_s = self._between_ticks(min(s.next_due_s for s in self.subscribers))
+            phase = self._tick_phase() if self._tick_phase is not None else None
+            slack_s = 0.5 * phase[1] if phase is not None else 0.0
+            wake_s = self._between_ticks(min(s.next_due_s for s in self.subscribers), phase)
             self._changed.clear()
             delay_s = wake_s - time.monotonic()
             if delay_s > 0:
@@ -243,19 +247,26 @@ class StateStream:
                     timer.cancel()
                 if time.monotonic() < wake_s:
                     continue
-            self._sample_due(max(wake_s, time.monotonic()))
+            self._sample_due(max(wake_s, time.monotonic()), slack_s)
 
-    def _between_ticks(self, due_s: float) -> float:
-        """The first mid-slack moment (half a period after a tick) at or after `due_s`."""
-        phase = self._tick_phase() if self._tick_phase is not None else None
+    @staticmethod
+    def _between_ticks(due_s: float, phase: tuple[float, float] | None) -> float:
+        """The mid-slack moment (half a period after a tick) nearest `due_s`: the first one
+        after `due_s` less half a period. Not the first one after `due_s` itself: ticks jitter,
+        so a subscriber at the tick rate whose due time falls just after one mid-slack moment
+        would be pushed to the next, one whole period late, and lose a sample."""
         if phase is None:
             return due_s
         last_tick_s, period_s = phase
         mid_s = last_tick_s + 0.5 * period_s
-        return mid_s + max(0.0, math.ceil((due_s - mid_s) / period_s)) * period_s
+        return mid_s + max(0.0, math.ceil((due_s - 0.5 * period_s - mid_s) / period_s)) * period_s
 
-    def _sample_due(self, now_s: float) -> None:
-        due = [s for s in self.subscribers if s.next_due_s <= now_s]
+    def _sample_due(self, now_s: float, slack_s: float = 0.0) -> None:
+        """Sample for every subscriber due by `now_s` + `slack_s` (the mid-slack moment nearest
+        its due time has come). Its schedule advances a period; when the loop stalled a period
+        or more past it, the samples it missed are not sent late in a burst (they would all be
+        the state of now): they are counted as coalesced and the schedule restarts from now."""
+        due = [s for s in self.subscribers if s.next_due_s - slack_s <= now_s]
         topics = set().union(*(s.topics for s in due)).intersection(SAMPLED_TOPICS)
         if not due:
             return
@@ -269,12 +280,16 @@ class StateStream:
                     break
             sub.next_due_s += sub.period_s
             if sub.next_due_s <= now_s:   # fell behind (a stalled loop): no burst of catch-up samples
+                missed = int((now_s - sub.next_due_s) // sub.period_s) + 1
+                sub.coalesced += missed
+                self.coalesced += missed
                 sub.next_due_s = now_s + sub.period_s
         self.samples += 1
         self.sample_s_max = max(self.sample_s_max, time.perf_counter() - t0)
 
     def status(self) -> dict:
         return {"subscribers": len(self.subscribers), "dropped": self.dropped, "samples": self.samples,
+                "coalesced": self.coalesced,
                 "sample_ms_max": round(1e3 * self.sample_s_max, 3),
                 "rates_hz": [s.rate_hz for s in self.subscribers]}
 
