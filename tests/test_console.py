@@ -152,8 +152,9 @@ def test_the_robot_model_renders(page, tmp_path):
     shot = tmp_path / "console.png"
     page.screenshot(path=str(shot))
     assert shot.stat().st_size > 10_000
-    # the WebGL canvas' own pixels (preserveDrawingBuffer), sampled on a grid
+    # the WebGL canvas' own pixels, read in the task that renders them, sampled on a grid
     pixels = np.array(page.evaluate("""() => {
+        rmdb.renderNow();
         const c = document.getElementById('robot3d'), g = document.createElement('canvas');
         g.width = 160; g.height = 120;
         const ctx = g.getContext('2d'); ctx.drawImage(c, 0, 0, g.width, g.height);
@@ -190,6 +191,39 @@ def test_a_clicked_gesture_moves_the_streamed_joints_and_stop_holds(page, consol
     assert np.allclose(page.evaluate("rmdb.commanded.slice()"), held)   # nothing moves while held
     assert page.is_visible("#hold")
     assert console_daemon.status()["executor"]["holding"] is True
+    console_daemon.request("resume")
+
+
+def test_the_page_renders_only_new_states_at_most_at_the_stream_rate_and_nothing_while_hidden(page, console_daemon):
+    """No free-running requestAnimationFrame loop: a robot at rest costs no frames, a moving one
+    at most the stream's 30 Hz, a hidden tab none (and one frame when shown again)."""
+    console_daemon.request("stop")                    # at rest: the stream still flows, unchanged
+    page.wait_for_function("rmdb.holding === true", timeout=5_000)
+    time.sleep(0.5)
+    frames, received = page.evaluate("[rmdb.frames, rmdb.jointsReceived]")
+    time.sleep(1.0)
+    assert page.evaluate("rmdb.jointsReceived") > received + 10          # states arrived...
+    assert page.evaluate("rmdb.frames") == frames                        # ...the same: no frame
+    console_daemon.request("resume")
+    assert console_daemon.request("gesture", {"name": "BYEBYE"})["ok"]
+    time.sleep(0.5)
+    frames = page.evaluate("rmdb.frames")
+    time.sleep(2.0)
+    moving = page.evaluate("rmdb.frames") - frames
+    assert 0 < moving <= 2.0 * 30 + 2, moving                           # at most the stream's rate
+    cdp = page.context.new_cdp_session(page)                             # hide the tab (as minimised)
+    cdp.send("Emulation.setFocusEmulationEnabled", {"enabled": False})
+    page.evaluate("""() => { Object.defineProperty(document, 'hidden', {value: true, configurable: true});
+                              document.dispatchEvent(new Event('visibilitychange')); }""")
+    frames = page.evaluate("rmdb.frames")
+    assert console_daemon.request("gesture", {"name": "BYEBYE"})["ok"]
+    time.sleep(1.0)
+    assert page.evaluate("rmdb.frames") == frames                        # hidden: nothing rendered
+    page.evaluate("""() => { Object.defineProperty(document, 'hidden', {value: false, configurable: true});
+                              document.dispatchEvent(new Event('visibilitychange')); }""")
+    page.wait_for_function(f"rmdb.frames > {frames}", timeout=5_000)    # shown again: it catches up
+    cdp.detach()
+    console_daemon.request("stop")
     console_daemon.request("resume")
 
 

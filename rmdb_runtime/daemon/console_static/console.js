@@ -8,6 +8,7 @@ import URDFLoader from '/static/vendor/urdf-loader/src/URDFLoader.js';
 const TRANSCRIPT_MAX = 60;
 const TOP_VIEW_M = 3.0;          // the top view spans this many metres in front of the robot
 const RENDER_DUTY = 0.5;         // rendering takes at most this share of the page's time: clicks stay prompt
+const RENDER_MAX_HZ = 30;        // the stream's joints rate (console.rate_hz): more frames show nothing new
 
 const query = new URLSearchParams(location.search);
 const token = query.get('token') || sessionStorage.getItem('rmdbToken') || '';
@@ -35,9 +36,14 @@ async function command(cmd, args = {}) {
 }
 
 // ---- 3D view -------------------------------------------------------------------------------
+// Rendered on demand, never in a free-running requestAnimationFrame loop: a frame only when a
+// new state (or a camera move, a resize) changed what is shown, at most RENDER_MAX_HZ (the
+// stream's rate), none while the tab is hidden. A software renderer (SwiftShader on the robot's
+// PC) otherwise takes the cores the daemon ticks on.
 const canvas = $('robot3d');
-// preserveDrawingBuffer: the tests (and a screenshot) read the canvas' pixels
-const renderer = new THREE.WebGLRenderer({ canvas, antialias: false, preserveDrawingBuffer: true });
+const renderer = new THREE.WebGLRenderer({ canvas, antialias: false, powerPreference: 'low-power' });
+renderer.setPixelRatio(1);            // one pixel per CSS pixel: a HiDPI screen costs no more
+renderer.shadowMap.enabled = false;
 const scene = new THREE.Scene();
 scene.background = new THREE.Color(0x30343c);
 const camera = new THREE.PerspectiveCamera(40, 1, 0.05, 20);
@@ -51,45 +57,68 @@ sun.position.set(2, 3, 2);
 scene.add(sun);
 scene.add(new THREE.GridHelper(2, 20, 0x556, 0x445));
 let robot = null;
-let dirty = true;
+let lastRenderMs = -Infinity;
+let frameRequested = false;   // a requestAnimationFrame callback is pending
+let timerPending = false;     // a render waits out the rate cap
+
+// Lambert (diffuse only) instead of the loader's Phong: no specular term per pixel
+function cheapMaterials(root) {
+  root.traverse((node) => {
+    if (!node.isMesh) return;
+    const old = node.material;
+    node.material = new THREE.MeshLambertMaterial({ color: old.color, transparent: old.transparent, opacity: old.opacity });
+    old.dispose();
+    node.castShadow = false; node.receiveShadow = false;
+  });
+}
 
 new URDFLoader().load(`/robot.urdf?token=${encodeURIComponent(token)}`, (urdf) => {
   robot = urdf;
   robot.rotation.x = -Math.PI / 2;    // URDF base_link is z-up (REP-103), three.js is y-up
   robot.position.y = 0.45;            // the pelvis at a seat's height above the grid
+  cheapMaterials(robot);
   scene.add(robot);
   state.robotLoaded = true;
   state.urdfJoints = Object.keys(robot.joints).filter((n) => robot.joints[n].jointType === 'revolute');
   state.modelAngle = (name) => robot.joints[name].angle;   // what the 3D model shows
-  dirty = true;
+  requestRender();
 });
 
 function resize() {
   const { clientWidth: w, clientHeight: h } = canvas;
-  if (canvas.width !== w || canvas.height !== h) {
+  if (w > 0 && h > 0 && (canvas.width !== w || canvas.height !== h)) {
     renderer.setSize(w, h, false);
     camera.aspect = w / h;
     camera.updateProjectionMatrix();
-    dirty = true;
   }
 }
-controls.addEventListener('change', () => { dirty = true; });
-let lastRenderMs = -Infinity;
-function frame(now) {
+function render() {
   resize();
-  // a slow (software) renderer renders less often instead of starving the controls
-  const due = lastRenderMs + (state.renderMs || 0) * (1 / RENDER_DUTY - 1);
-  if (dirty && now >= due) {
-    const t0 = performance.now();
-    renderer.render(scene, camera);
-    dirty = false;
-    state.frames = (state.frames || 0) + 1;
-    state.renderMs = performance.now() - t0;
-    lastRenderMs = performance.now();
-  }
-  requestAnimationFrame(frame);
+  const t0 = performance.now();
+  renderer.render(scene, camera);
+  state.frames = (state.frames || 0) + 1;
+  state.renderMs = performance.now() - t0;
+  lastRenderMs = performance.now();
 }
-requestAnimationFrame(frame);
+// the tests (and a screenshot tool) read the canvas' pixels in the same task as a render
+state.renderNow = render;
+
+function requestRender() {
+  if (frameRequested || timerPending || document.hidden) return;   // shown again: visibilitychange
+  // at most RENDER_MAX_HZ; a slow (software) renderer also leaves (1 - RENDER_DUTY) of the time idle
+  const gapMs = Math.max(1000 / RENDER_MAX_HZ, (state.renderMs || 0) * (1 / RENDER_DUTY - 1));
+  const waitMs = lastRenderMs + gapMs - performance.now();
+  if (waitMs > 1) {
+    timerPending = true;
+    setTimeout(() => { timerPending = false; requestRender(); }, waitMs);
+    return;
+  }
+  frameRequested = true;
+  requestAnimationFrame(() => { frameRequested = false; if (!document.hidden) render(); });
+}
+controls.addEventListener('change', requestRender);
+new ResizeObserver(requestRender).observe(canvas);
+document.addEventListener('visibilitychange', () => { state.hiddenChanges = (state.hiddenChanges || 0) + 1; requestRender(); });
 
 // ---- the stream ----------------------------------------------------------------------------
 const on = {
@@ -99,28 +128,30 @@ const on = {
     state.lastJointsMs = now;
     state.jointsReceived += 1;
     state.names = d.names; state.commanded = d.commanded; state.holding = d.holding;
-    $('hold').hidden = !d.holding;
-    $('hold').textContent = 'HOLDING' + (d.hold_reason ? `: ${d.hold_reason}` : '');
+    setText('hold', 'HOLDING' + (d.hold_reason ? `: ${d.hold_reason}` : ''));
+    if ($('hold').hidden === d.holding) $('hold').hidden = !d.holding;
     if (robot) {   // setJointValue says whether the value changed: a still robot costs no render
+      let moved = false;
       d.names.forEach((name, i) => {
-        if (name in robot.joints && robot.joints[name].setJointValue(d.commanded[i])) dirty = true;
+        if (name in robot.joints && robot.joints[name].setJointValue(d.commanded[i])) moved = true;
       });
+      if (moved) requestRender();
     }
   },
   ticks(d) {
-    $('ticks').textContent = d.ticks; $('missed').textContent = d.missed;
-    $('late50').textContent = `${d.lateness_ms.p50.toFixed(2)} ms`;
-    $('late99').textContent = `${d.lateness_ms.p99.toFixed(2)} / ${d.lateness_ms.max.toFixed(1)} ms`;
+    setText('ticks', String(d.ticks)); setText('missed', String(d.missed));
+    setText('late50', `${d.lateness_ms.p50.toFixed(2)} ms`);
+    setText('late99', `${d.lateness_ms.p99.toFixed(2)} / ${d.lateness_ms.max.toFixed(1)} ms`);
   },
   driver(d) {
-    $('driver').textContent = `${d.backend} ${d.state}`;
+    setText('driver', `${d.backend} ${d.state}`);
     $('driver').className = d.faulted ? 'bad' : 'ok';
-    $('drverr').textContent = `${d.errors} (${d.reconnects} reconnects)`;
+    setText('drverr', `${d.errors} (${d.reconnects} reconnects)`);
   },
   gestures(d) {
     const playing = Object.entries(d.layers).filter(([, l]) => l.gesture)
       .map(([layer, l]) => `${layer}: ${l.gesture} ${Math.round(100 * (l.progress || 0))}%`);
-    $('playing').textContent = playing.join(', ') || '-';
+    setText('playing', playing.join(', ') || '-');
   },
   people(d) { drawTop(d); },
   utterance(d) { addLine(`${d.speaker || '?'}: “${d.sentence}”`, ''); },
@@ -129,6 +160,12 @@ const on = {
     addLine(`→ ${d.rule} (score ${score})${d.sentence ? `: “${d.sentence}”` : ''} ${d.emotion || ''} ${(d.gestures || []).map((g) => g.name).join(' ')}`, 'rule');
   },
 };
+
+// a DOM write only when the text changes: an unchanged panel costs no style, layout or paint
+function setText(id, text) {
+  const el = $(id);
+  if (el.textContent !== text) el.textContent = text;
+}
 
 function addLine(text, cls) {
   const li = document.createElement('li');
