@@ -278,3 +278,40 @@ def test_driver_fault_ends_in_a_safe_hold(robot):
         assert ex.stats.write_failures >= 1
 
     run(main())
+
+
+def test_an_operator_stop_is_named_first_through_a_driver_fault_and_its_reconnection(robot):
+    """The lab tester's case: `rmdb status` said "reconnected" while an operator's stop held;
+    the operator's stop is what holds the robot, so the hold reason says it first."""
+    from rmdb_runtime.cli.status_text import status_lines
+
+    async def main():
+        clock = VirtualClock()
+        driver = make_driver("serial", robot, {"url": "loop://", "reconnect_initial_s": 0.01}, clock=clock)
+        driver.open()
+        ex = Executor(robot, driver, clock, ExecutorConfig())
+        ex.tick()
+        ex.stop("stop command", operator=True)
+        driver.port.close()                 # the link drops while the operator's stop holds
+        for _ in range(2):
+            ex.tick()
+        assert ex.hold_reason.startswith("stop command") and "driver fault" in ex.hold_reason
+        await clock.advance(0.02)
+        for _ in range(3):
+            ex.tick()                       # the driver reconnects
+        assert driver.state == "ok" and ex.reconnections == 1
+        assert ex.holding and ex.hold_reason.startswith("stop command (operator stop; since then: ")
+        assert "reconnected" in ex.hold_reason
+        status = {"pid": 1, "uptime_s": 1.0, "rss_mb": 1.0, "clock": "virtual",
+                  "driver": driver.health().as_dict(),
+                  "executor": dict(ex.status(), layers={"gesture": None})}
+        lines = status_lines(status)
+        assert lines[1].startswith("HOLDING: stop command (operator stop;")   # before the driver's line
+        assert lines[2].startswith("driver serial: ok")
+        assert ex.status()["operator_hold"] == "stop command"
+        ex.resume()
+        assert not ex.holding and ex.operator_hold is None and ex.hold_reason is None
+        ex.stop("driver fault: gone")       # not an operator's stop: said as it is
+        assert ex.hold_reason == "driver fault: gone"
+
+    run(main())
