@@ -20,6 +20,12 @@ the stream (`--client ws`).
 `--client-nice N`: the client (and its chromium) runs at niceness N (e.g. 19), as a
 lab should run an operator's browser on the robot's PC (software rendering otherwise takes
 the daemon's cores).
+`--realtime-ab PRIORITY`: the tick segments also alternate the daemon's loop between the
+normal scheduler and SCHED_FIFO PRIORITY (daemon/realtime.py, as executor.realtime_priority
+does), so the four conditions (without / with the client, x normal / real-time) share the
+machine's noise; without it the loop runs as executor.realtime_priority says
+(`--realtime-priority`, default 0 here).
+The client's CPU (the browser's processes) is measured in every segment with it.
 """
 
 from __future__ import annotations
@@ -36,6 +42,7 @@ from pathlib import Path
 import numpy as np
 
 from ..config import load_config
+from ..daemon import realtime
 from ..daemon.app import Runtime
 from ..errors import RmdbError
 
@@ -97,11 +104,13 @@ class Client:
                 await self.proc.wait()
 
 
-def bench_config(config_path, tmp: Path):
-    """The config with the console on a free loopback port, a private socket, no idle rules."""
+def bench_config(config_path, tmp: Path, realtime_priority: int = 0):
+    """The config with the console on a free loopback port, a private socket, no idle rules,
+    the loop's scheduling as given."""
     cfg = load_config(config_path)
     return dataclasses.replace(
         cfg, console=dataclasses.replace(cfg.console, listen="127.0.0.1:0"),
+        executor=dataclasses.replace(cfg.executor, realtime_priority=realtime_priority),
         control=dataclasses.replace(cfg.control, socket_path=tmp / "control.sock"),
         rules=dataclasses.replace(cfg.rules, idle_s=1e6), interactions_path=None)
 
@@ -123,22 +132,49 @@ def _segment_lateness(rt: Runtime, n0: int, n1: int) -> np.ndarray:
     return st.lateness_s[np.arange(max(n0, n1 - window), n1) % window].copy()
 
 
-async def _ticks(rt: Runtime, client: Client, seconds: float) -> dict:
-    late = {"without": [], "with": []}
+def _conditions(realtime_ab: int) -> list[tuple[str, bool, int]]:
+    """(name, client open, loop's SCHED_FIFO priority or 0) in the order the segments rotate."""
+    out = [("without", False, 0), ("with", True, 0)]
+    if realtime_ab:
+        out += [("without_rt", False, realtime_ab), ("with_rt", True, realtime_ab)]
+    return out
+
+
+async def _ticks(rt: Runtime, client: Client, seconds: float, realtime_ab: int = 0) -> dict:
+    conditions = _conditions(realtime_ab)
+    late = {name: [] for name, _, _ in conditions}
+    client_cpu = {name: [0.0, 0.0] for name, _, _ in conditions}   # CPU s, wall s
+    load = {name: [] for name, _, _ in conditions}
     async with asyncio.TaskGroup() as tg:
         interrupter = tg.create_task(_interrupt(rt))
         elapsed = 0.0
         while elapsed < seconds:
-            for condition in ("without", "with"):
-                await client.ask("open" if condition == "with" else "close")
-                await asyncio.sleep(1.0)   # the page's load is not measured
-                n0 = rt.executor.stats.n
-                await asyncio.sleep(SEGMENT_S)
-                late[condition].append(_segment_lateness(rt, n0, rt.executor.stats.n))
-            elapsed += 2 * SEGMENT_S
+            for name, open_, priority in conditions:
+                if realtime_ab:   # this loop's thread, as the daemon does it (restored below)
+                    sched = realtime.enter(priority) if priority else None
+                try:
+                    await client.ask("open" if open_ else "close")
+                    await asyncio.sleep(1.0)   # the page's load is not measured
+                    n0, c0 = rt.executor.stats.n, await client.ask("cpu")
+                    await asyncio.sleep(SEGMENT_S)
+                    c1 = await client.ask("cpu")
+                    late[name].append(_segment_lateness(rt, n0, rt.executor.stats.n))
+                finally:
+                    if realtime_ab and sched is not None:
+                        sched.leave()
+                client_cpu[name][0] += c1["cpu_s"] - c0["cpu_s"]
+                client_cpu[name][1] += c1["clock_s"] - c0["clock_s"]
+                load[name].append(os.getloadavg()[0])
+            elapsed += len(conditions) * SEGMENT_S
         interrupter.cancel()
-    out = {c: _pcts_ms(np.concatenate(v)) for c, v in late.items()}
+    out = {name: dict(_pcts_ms(np.concatenate(late[name])),
+                      client_cpu_share=client_cpu[name][0] / client_cpu[name][1],
+                      loadavg_1min_mean=float(np.mean(load[name])))
+           for name, _, _ in conditions}
     out["p99_delta_ms"] = out["with"]["p99"] - out["without"]["p99"]
+    if realtime_ab:
+        out["p99_delta_rt_ms"] = out["with_rt"]["p99"] - out["without_rt"]["p99"]
+        out["realtime_priority"] = realtime_ab
     out["segment_s"] = SEGMENT_S
     return out
 
@@ -206,33 +242,43 @@ async def _stream(rt: Runtime, client: Client, minutes: float) -> dict:
         await asyncio.sleep(2.0)       # the page settles
         await client.ask("reset")
         dropped0, sent0 = rt.console.dropped, rt.console.joints_sent
+        coalesced0, missed0 = rt.stream.coalesced, rt.executor.stats.missed
+        c0 = await client.ask("cpu")
         t0 = time.monotonic()
         await asyncio.sleep(60.0 * minutes)
         stats = await client.ask("stats")
+        c1 = await client.ask("cpu")
         sent = rt.console.joints_sent - sent0
+        coalesced, missed = rt.stream.coalesced - coalesced0, rt.executor.stats.missed - missed0
         interrupter.cancel()
     elapsed_s = time.monotonic() - t0
     expected = elapsed_s * rt.config.console.rate_hz
     return {"minutes": elapsed_s / 60.0, "rate_hz": rt.config.console.rate_hz,
             "joints_expected": int(expected), "joints_sent": sent, "joints_received": stats["joints"],
             "received_ratio": stats["joints"] / expected, "max_gap_ms": stats["max_gap_ms"],
+            # samples the stream skipped over loop stalls longer than a period (all subscribers:
+            # the joints one and the panels' 5 Hz one), and the executor's missed ticks meanwhile
+            "stream_coalesced": coalesced, "executor_missed": missed,
             "stream_closes": stats["closes"], "server_dropped": rt.console.dropped - dropped0,
-            "page_frames_rendered": stats.get("frames")}
+            "page_frames_rendered": stats.get("frames"),
+            "client_cpu_share": (c1["cpu_s"] - c0["cpu_s"]) / (c1["clock_s"] - c0["clock_s"])}
 
 
 async def _run(seconds: float, clicks: int, stream_minutes: float, mode: str, config_path,
-               client_nice: int) -> dict:
+               client_nice: int, realtime_priority: int = 0, realtime_ab: int = 0) -> dict:
     tmp = Path(tempfile.mkdtemp(prefix="rmdb-console-bench-"))
-    rt = Runtime(bench_config(config_path, tmp))
+    rt = Runtime(bench_config(config_path, tmp, 0 if realtime_ab else realtime_priority))
     result: dict = {"client": mode, "client_nice": client_nice,
-                    "bench_nice": os.getpriority(os.PRIO_PROCESS, 0)}
+                    "bench_nice": os.getpriority(os.PRIO_PROCESS, 0),
+                    "realtime_priority": realtime_priority, "realtime_ab": realtime_ab}
     async with asyncio.TaskGroup() as tg:
         daemon = tg.create_task(rt.run(), name="daemon")
         await asyncio.wait_for(rt.ready.wait(), READY_TIMEOUT_S)
         client = await Client.start(f"{rt.console.url}?token={rt.console.token}", mode, client_nice)
         try:
+            result["scheduling"] = rt.scheduling.status()
             if seconds > 0:
-                result["ticks"] = await _ticks(rt, client, seconds)
+                result["ticks"] = await _ticks(rt, client, seconds, realtime_ab)
             if clicks > 0 and mode == "browser":
                 result["click_to_first_setpoint_ms"] = await _clicks(rt, client, clicks)
             if stream_minutes > 0:
@@ -247,11 +293,15 @@ async def _run(seconds: float, clicks: int, stream_minutes: float, mode: str, co
 
 
 def run(seconds: float = 60.0, clicks: int = 30, stream_minutes: float = 0.0, mode: str = "browser",
-        config_path=None, client_nice: int = 0) -> dict:
-    result = asyncio.run(_run(seconds, clicks, stream_minutes, mode, config_path, client_nice))
+        config_path=None, client_nice: int = 0, realtime_priority: int = 0, realtime_ab: int = 0) -> dict:
+    result = asyncio.run(_run(seconds, clicks, stream_minutes, mode, config_path, client_nice,
+                              realtime_priority, realtime_ab))
     goals = {}
     if "ticks" in result:
         goals[f"p99_within_{P99_GOAL_MS}ms_of_without"] = result["ticks"]["p99_delta_ms"] <= P99_GOAL_MS
+        if "p99_delta_rt_ms" in result["ticks"]:
+            goals[f"p99_within_{P99_GOAL_MS}ms_of_without_realtime"] = \
+                result["ticks"]["p99_delta_rt_ms"] <= P99_GOAL_MS
     if "click_to_first_setpoint_ms" in result:
         goals[f"click_p95_under_{CLICK_P95_GOAL_MS:g}ms"] = \
             result["click_to_first_setpoint_ms"]["console_click"].get("p95", float("inf")) < CLICK_P95_GOAL_MS

@@ -14,6 +14,8 @@ Commands on stdin, one JSON reply per line on stdout:
                     click's epoch time (ms, performance.timeOrigin + now())
     stats           what arrived: joints messages, the largest gap between them (ms) since
                     `open` (or the last `reset`), stream closes
+    cpu             CPU seconds used so far by this process and every process below it
+                    (chromium's), with this process' monotonic time
     reset           restart the gap statistics (after the page settled)
 """
 
@@ -50,6 +52,24 @@ def _descendants(pid: int) -> list[int]:
         out += kids
         todo += kids
     return out
+
+
+def cpu_s(pids) -> float:
+    """User + system CPU seconds of `pids` and of their children already waited for."""
+    ticks_per_s = os.sysconf("SC_CLK_TCK")
+    total = 0
+    for pid in pids:
+        try:
+            with open(f"/proc/{pid}/stat") as fh:
+                fields = fh.read().rpartition(")")[2].split()
+        except OSError:
+            continue   # it ended meanwhile (its parent's cutime has it once waited for)
+        total += sum(int(f) for f in fields[11:15])   # utime, stime, cutime, cstime
+    return total / ticks_per_s
+
+
+def cpu() -> dict:
+    return {"cpu_s": cpu_s([os.getpid(), *_descendants(os.getpid())]), "clock_s": time.monotonic()}
 
 
 def keep_nice(nice: int, stop: threading.Event) -> None:
@@ -186,7 +206,7 @@ def main(argv: list[str]) -> int:
             if cmd == "quit":
                 break
             try:
-                reply = client.click(arg) if cmd == "click" else getattr(client, cmd)()
+                reply = client.click(arg) if cmd == "click" else cpu() if cmd == "cpu" else getattr(client, cmd)()
             except Exception as exc:  # noqa: BLE001 - reported to the bench, which decides
                 reply = {"error": f"{type(exc).__name__}: {exc}"}
             print(json.dumps(reply), flush=True)

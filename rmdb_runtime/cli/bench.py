@@ -79,7 +79,8 @@ def _stream(args) -> dict:
 def _console(args) -> dict:
     from ..bench.console_bench import run
     return run(seconds=args.seconds, clicks=args.clicks, stream_minutes=args.stream_minutes, mode=args.client,
-               config_path=config_path(args), client_nice=args.client_nice)
+               config_path=config_path(args), client_nice=args.client_nice,
+               realtime_priority=args.realtime_priority, realtime_ab=args.realtime_ab)
 
 
 def cmd_bench(args) -> int:
@@ -172,5 +173,10 @@ def register(sub, common) -> None:
     bw.add_argument("--client-nice", type=int, default=0, choices=range(20), metavar="0..19",
                     help="the client and its chromium at this niceness (os.setpriority; 19: an "
                          "operator browser on the robot's PC)")
+    bw.add_argument("--realtime-priority", type=int, default=0, choices=range(100), metavar="0..99",
+                    help="the daemon's loop at SCHED_FIFO this priority throughout (executor.realtime_priority)")
+    bw.add_argument("--realtime-ab", type=int, default=0, choices=range(100), metavar="0..99",
+                    help="tick segments alternate the loop between the normal scheduler and SCHED_FIFO "
+                         "at this priority (four conditions in one run)")
     for p in bsub.choices.values():
         add_json_option(p)
