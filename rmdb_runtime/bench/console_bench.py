@@ -47,6 +47,7 @@ from ..daemon.app import Runtime
 from ..errors import RmdbError
 
 INTERRUPT_EVERY_S = 0.5
+DRAIN_S = 5.0                # after a stream run, at rest, before counting what never arrived
 SEGMENT_S = 5.0
 CLICK_GESTURE = "BYEBYE"
 CLICK_SETTLE_S = 0.3         # the robot at rest this long before a click
@@ -252,6 +253,11 @@ async def _stream(rt: Runtime, client: Client, minutes: float) -> dict:
         coalesced, missed = rt.stream.coalesced - coalesced0, rt.executor.stats.missed - missed0
         interrupter.cancel()
     elapsed_s = time.monotonic() - t0
+    # the robot at rest (the page has nothing to render): what was in flight to a busy page
+    # (sent, in the sockets' buffers, not yet read) arrives; what still differs was lost
+    await asyncio.sleep(DRAIN_S)
+    drained = await client.ask("stats")
+    sent_drained = rt.console.joints_sent - sent0
     expected = elapsed_s * rt.config.console.rate_hz
     return {"minutes": elapsed_s / 60.0, "rate_hz": rt.config.console.rate_hz,
             "joints_expected": int(expected), "joints_sent": sent, "joints_received": stats["joints"],
@@ -259,6 +265,9 @@ async def _stream(rt: Runtime, client: Client, minutes: float) -> dict:
             # samples the stream skipped over loop stalls longer than a period (all subscribers:
             # the joints one and the panels' 5 Hz one), and the executor's missed ticks meanwhile
             "stream_coalesced": coalesced, "executor_missed": missed,
+            "in_flight_at_end": sent - stats["joints"],
+            "after_drain": {"drain_s": DRAIN_S, "sent": sent_drained, "received": drained["joints"],
+                            "not_received": sent_drained - drained["joints"]},
             "stream_closes": stats["closes"], "server_dropped": rt.console.dropped - dropped0,
             "page_frames_rendered": stats.get("frames"),
             "client_cpu_share": (c1["cpu_s"] - c0["cpu_s"]) / (c1["clock_s"] - c0["clock_s"])}
