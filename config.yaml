@@ -111,8 +111,11 @@ speech:                       # speech recognition (thesis 5.3.5)
   phrase_grammar: false       # also decode with a grammar of the declared phrases (sensors/phrase_grammar.py)
   min_agreement: 0.5          # ... whose reading is kept at this word agreement with the model's
   streaming: false            # true: decode while the visitor speaks (less accurate here)
-  virtual_rtf: 0.29           # virtual clock (rmdb demo/experiment): recogniser latency = this x the
-                              # utterance's length (pocketsphinx's real-time factor, rmdb bench speech)
+  virtual_latency:            # virtual clock (rmdb demo/experiment): the recogniser hands an utterance
+                              # over base_s + per_speech_s x its length after its end (measured on the
+                              # live path: rmdb bench recogniser-latency; pocketsphinx, streaming false)
+    base_s: 0.16
+    per_speech_s: 0.35
   virtual_latency_s: null     # virtual clock: a fixed recogniser latency instead (s)
 
 gaze:                         # the gaze layer (Table 3.2 #1, appendix B)

@@ -25,6 +25,10 @@ MAX_CONFIG_BYTES = MAX_YAML_BYTES   # a config is a few KB; more is a mistake or
 LOG_LEVELS = ("DEBUG", "INFO", "WARNING", "ERROR")
 LAYER_NAMES = ("gaze", "gesture", "face")   # the executor's layers (executor.LAYER_PARTS)
 CLOCKS = ("real", "virtual")
+# `rmdb bench recogniser-latency --models pocketsphinx` fit (README "What the demo's response
+# times include"): end-of-speech mark -> utterance, pocketsphinx decoding each utterance whole
+RECOGNISER_BASE_S = 0.16
+RECOGNISER_PER_SPEECH_S = 0.35
 
 
 def _layers_check(v):
@@ -144,6 +148,19 @@ class RulesConfig:
 
 
 @dataclass(frozen=True)
+class RecogniserLatency:
+    """speech.virtual_latency: end-of-speech mark -> utterance handed over, as measured on the
+    live path by `rmdb bench recogniser-latency` (the default: pocketsphinx with
+    speech.streaming false, which decodes each utterance whole after its end)."""
+
+    base_s: float = setting(RECOGNISER_BASE_S, "latency of an utterance of no length (s)", min=0.0)
+    per_speech_s: float = setting(RECOGNISER_PER_SPEECH_S, "latency added per second of speech (s/s)", min=0.0)
+
+    def latency_s(self, speaking_s: float) -> float:
+        return self.base_s + self.per_speech_s * speaking_s
+
+
+@dataclass(frozen=True)
 class SpeechConfig:
     backend: str = setting("text", "the recogniser", choices=("text", "pocketsphinx", "vosk"))
     vosk_model: Path | None = setting(None, "a Vosk model directory")
@@ -160,11 +177,11 @@ class SpeechConfig:
     min_agreement: float = setting(0.5, "the grammar's reading is kept at this word agreement with the model's",
                                    min=0.0, max=1.0)
     streaming: bool = setting(False, "pocketsphinx decodes while the visitor speaks (false: each utterance whole, at its end)")
-    virtual_rtf: float = setting(0.29, "virtual clock (rmdb demo/experiment): the recogniser's "
-                                       "real-time factor (rmdb bench speech); its latency after "
-                                       "an utterance is this times the utterance's length", min=0.0)
+    virtual_latency: RecogniserLatency = setting(
+        RecogniserLatency(), "virtual clock (rmdb demo/experiment): the recogniser's latency after "
+                             "the end of speech, base_s + per_speech_s x the utterance's length")
     virtual_latency_s: float | None = setting(None, "virtual clock: a fixed recogniser latency "
-                                                    "instead; null: virtual_rtf", min=0.0)
+                                                    "instead; null: virtual_latency", min=0.0)
 
     @property
     def backend_for_files(self) -> str:

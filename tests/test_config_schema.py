@@ -9,12 +9,12 @@ import pytest
 
 from rmdb_runtime.clock import VirtualClock
 from rmdb_runtime.paths import data_directory
-from rmdb_runtime.config import (DEFAULT_CONFIG, LAYER_NAMES, SECTIONS, ExecutorConfig,
+from rmdb_runtime.config import (DEFAULT_CONFIG, LAYER_NAMES, SECTIONS, ExecutorConfig, SpeechConfig,
                                  TransitionSettings, load_config)
 from rmdb_runtime.daemon.executor import LAYER_PARTS
 from rmdb_runtime.drivers import BACKENDS, make_driver, options_class
 from rmdb_runtime.errors import ConfigError
-from rmdb_runtime.schema import default_of, doc_of, fields_of
+from rmdb_runtime.schema import default_of, doc_of, fields_of, is_section
 from rmdb_runtime.yamlio import load_strict_yaml
 
 
@@ -30,9 +30,14 @@ def _resolved(value, base: Path):
 
 def _schema():
     """(yaml key path, field) of every setting, driver options included."""
+    def walk(keys, cls):
+        for f, tp in fields_of(cls):
+            yield keys + (f.name,), f
+            if is_section(tp):   # a nested section: its own keys too
+                yield from walk(keys + (f.name,), tp)
+
     for name, cls in SECTIONS.items():
-        for f, _ in fields_of(cls):
-            yield (name, f.name), f
+        yield from walk((name,), cls)
     for backend in BACKENDS:
         for f, _ in fields_of(options_class(backend)):
             yield ("driver", backend, f.name), f
@@ -45,7 +50,8 @@ def test_a_config_without_settings_loads_the_dataclass_defaults(tmp_path):
     for section in ("control", "kv", "rules", "speech", "gaze", "tts", "camera"):
         cls = SECTIONS[section]
         # a relative default names a shipped file: it resolves against the shipped data directory
-        expected = {f.name: _resolved(default_of(f), data_directory()) for f, _ in fields_of(cls)}
+        expected = {f.name: dataclasses.asdict(default_of(f)) if is_section(tp)
+                    else _resolved(default_of(f), data_directory()) for f, tp in fields_of(cls)}
         assert dataclasses.asdict(getattr(cfg, section)) == expected, section
     assert cfg.driver_name == "mock"
     for backend in BACKENDS:
@@ -142,3 +148,24 @@ def test_a_partial_config_elsewhere_finds_the_shipped_files_for_what_it_leaves_o
     assert cfg.robot_description == shipped("database/robot.yaml").resolve()
     assert cfg.rules.directory == shipped("rules").resolve()
     assert cfg.control.socket_path == (tmp_path / "lab.sock").resolve()   # written: the file's dir
+
+
+@pytest.mark.parametrize("text, pattern", [
+    ("speech:\n  virtual_latency:\n    base_s: -0.1\n",
+     r"bad.yaml:3: key 'speech.virtual_latency.base_s': must not be negative"),
+    ("speech:\n  virtual_latency:\n    per_speech_s: fast\n",
+     r"bad.yaml:3: key 'speech.virtual_latency.per_speech_s': expected a number"),
+    ("speech:\n  virtual_latency:\n    per_s: 0.3\n",
+     r"bad.yaml:3: key 'speech.virtual_latency.per_s': unknown key \(known: base_s, per_speech_s\)"),
+    ("speech:\n  virtual_latency: 0.3\n", r"bad.yaml:2: key 'speech.virtual_latency': expected a mapping"),
+    ("speech:\n  virtual_rtf: 0.29\n", r"bad.yaml:2: key 'speech.virtual_rtf': unknown key"),
+])
+def test_the_recogniser_latency_model_is_checked_key_by_key(tmp_path, text, pattern):
+    with pytest.raises(ConfigError, match=pattern):
+        load_config(_written(tmp_path, text))
+
+
+def test_the_recogniser_latency_model_loads_partly_given(tmp_path):
+    speech = load_config(_written(tmp_path, "speech:\n  virtual_latency:\n    base_s: 0.5\n")).speech
+    assert speech.virtual_latency.base_s == 0.5
+    assert speech.virtual_latency.latency_s(2.0) == pytest.approx(0.5 + 2.0 * SpeechConfig().virtual_latency.per_speech_s)

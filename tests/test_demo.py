@@ -254,3 +254,27 @@ def test_warm_up_compiles_the_charged_paths_outside_the_charged_clock(tmp_path):
         rt.library.synthesize(name)
         took_s[name] = time.thread_time() - c0
     assert max(took_s.values()) < 0.05, took_s
+
+
+def test_the_virtual_clock_hands_utterances_over_after_the_configured_latency_model(tmp_path):
+    """speech.virtual_latency: heard = end of speech + base_s + per_speech_s x length (frozen
+    clock, so nothing else moves time); a fixed speech.virtual_latency_s overrides it."""
+    scenario = tmp_path / "two.yaml"
+    scenario.write_text("name: two\nduration_s: 30\nevents:\n"
+                        "  - {t: 0.5, arrive: amy, at: [0.0, 1.2, 1.5]}\n"
+                        "  - {t: 12.0, say: Hello, by: amy, lasts: 0.5}\n"
+                        "  - {t: 22.0, say: Where is the bathroom, by: amy, lasts: 3.0}\n")
+    for overrides, expected_s in (
+            ({"speech.virtual_latency": {"base_s": 0.25, "per_speech_s": 0.2}}, [0.25 + 0.1, 0.25 + 0.6]),
+            ({"speech.virtual_latency_s": 0.4}, [0.4, 0.4])):
+        folder = tmp_path / str(len(overrides) + len(str(overrides)))
+        folder.mkdir()
+        summary = run_demo(scenario, config_copy(folder, overrides), out_dir=folder / "report", system="I+P",
+                           echo=None, gif=False, charge=False)
+        utt = [r for r in read_log(folder / "report" / "interactions.jsonl") if r["event"] == "utterance"]
+        assert [r["heard_s"] - r["utterance_end_s"] for r in utt] == pytest.approx(expected_s, abs=1e-9)
+        assert [r["utterance_end_s"] - r["utterance_start_s"] for r in utt] == pytest.approx([0.5, 3.0])
+        for r, latency_s in zip(utt, expected_s):   # the robot answers after the hand-over, within a few ticks
+            assert latency_s - 1e-9 <= r["response_s"] <= latency_s + 6 * TICK_S
+        assert summary["recogniser_latency"] == (overrides.get("speech.virtual_latency")
+                                                 or {"fixed_s": overrides["speech.virtual_latency_s"]})

@@ -55,6 +55,11 @@ def _speech(args) -> dict:
                phrase_grammar=args.phrase_grammar, min_agreement=args.min_agreement, jobs=args.jobs)
 
 
+def _recogniser_latency(args) -> dict:
+    from ..bench.recogniser_latency import run
+    return run(args.models.split(","), args.workdir, args.repeats, args.seed)
+
+
 def _rules(args) -> dict:
     from ..bench.rules_bench import run
     return run(n_rules=args.rules, events=args.events)
@@ -155,6 +160,15 @@ def register(sub, common) -> None:
     bs.add_argument("--jobs", type=int, default=1, help="decoding processes (one recogniser each)")
     bs.add_argument("--live", metavar="DIR", help="also run the daemon on the real clock hearing the espeak "
                     "clips of the first condition through its file microphone (work files in DIR)")
+    brl = bench("recogniser-latency", _recogniser_latency,
+                help="end of speech -> recognised utterance on the live path vs utterance length, "
+                     "fitted as speech.virtual_latency (base_s + per_speech_s x length)")
+    brl.add_argument("--models", default="pocketsphinx,pocketsphinx-streaming,whisper",
+                     help="comma-separated: pocketsphinx (speech.streaming false), pocketsphinx-streaming, "
+                          "whisper (faster-whisper tiny.en behind the same endpointer)")
+    brl.add_argument("--repeats", type=int, default=1, help="each sentence and voice this many times")
+    brl.add_argument("--seed", type=int, default=0, help="order of the utterances")
+    brl.add_argument("--workdir", help="keep the recordings here")
     br = bench("rules", _rules)
     br.add_argument("--rules", type=int, default=200, help="synthetic rule count")
     br.add_argument("--events", type=int, default=2000)

@@ -11,7 +11,7 @@ import asyncio
 import json
 import tempfile
 import time
-from dataclasses import replace
+from dataclasses import asdict, replace
 from pathlib import Path
 
 import numpy as np
@@ -53,11 +53,11 @@ def configure_demo(config_path, system: str | None, out_dir: Path, sock_dir: Pat
 
 def recogniser_latency_s(speech_cfg, speaking_s: float) -> float:
     """How long after an utterance ends the recogniser hands it over, on the virtual clock:
-    `speech.virtual_latency_s`, or `speech.virtual_rtf` (measured by `rmdb bench speech`)
-    times the utterance's length."""
+    `speech.virtual_latency_s`, or `speech.virtual_latency` (base_s + per_speech_s x length,
+    measured on the live path by `rmdb bench recogniser-latency`)."""
     if speech_cfg.virtual_latency_s is not None:
         return speech_cfg.virtual_latency_s
-    return speech_cfg.virtual_rtf * speaking_s
+    return speech_cfg.virtual_latency.latency_s(speaking_s)
 
 
 def answer_tag(rec: dict) -> str:
@@ -215,7 +215,7 @@ def run_demo(scenario_path=None, config_path=None, speed: float | None = None, o
                     "clock": "charged" if charge else "frozen", "charged_compute_s": res["charged_s"],
                     "warm_up_s": res["warm_up_s"],
                     "recogniser_latency": ({"fixed_s": sc.virtual_latency_s} if sc.virtual_latency_s is not None
-                                           else {"real_time_factor": sc.virtual_rtf})})
+                                           else asdict(sc.virtual_latency))})
     from .plots import demo_plots
 
     files = demo_plots(out, res["records"], rec, res["robot"], res["t0"], res["executor"], gif=gif)
