@@ -69,12 +69,15 @@ class MonotonicClock(Clock):
             await asyncio.sleep(0)
 
 
+MAX_SETTLE_TURNS = 1000   # bound on extra turns while callbacks are ready (a task that spins on sleep(0))
+
+
 class VirtualClock(Clock):
     """Simulated time that only moves when told to (`advance`) or when everyone sleeps (`run`).
 
     Sleepers are woken in deadline order, ties in the order they went to sleep; after each
-    wake-up the loop is given `settle_yields` turns so the woken task reaches its next await
-    before time moves on. Work handed to `run_blocking` holds time still until it returns (as
+    wake-up the loop is given `settle_yields` turns, and more while callbacks are ready, so the
+    woken tasks reach their next await before time moves on. Work handed to `run_blocking` holds time still until it returns (as
     if it took no time), so nothing depends on wall time and runs are deterministic.
 
     With `charge_compute`, work is charged instead (`rmdb demo`, `rmdb experiment`): time
@@ -139,7 +142,17 @@ class VirtualClock(Clock):
             await asyncio.sleep(0.001)
 
     async def _settle(self) -> None:
+        """Give the loop `settle_yields` turns, then more while it still has callbacks ready:
+        a chain of wake-ups longer than the fixed turns (a cancelled interaction's task ending,
+        then its successor starting and reaching its first await) must finish before time
+        moves, or the successor's work is dated at the next sleeper's deadline (a tick later:
+        measured, every interrupting answer of the demo was one tick slower)."""
         for _ in range(self._settle_yields):
+            await asyncio.sleep(0)
+        ready = getattr(asyncio.get_running_loop(), "_ready", None)   # asyncio's ready queue
+        for _ in range(MAX_SETTLE_TURNS):
+            if not ready:
+                return
             await asyncio.sleep(0)
 
     def _wake_next(self) -> None:

@@ -43,3 +43,24 @@ def test_monotonic_clock_never_returns_before_the_deadline():
             assert clock.now() >= deadline
 
     asyncio.run(main())
+
+
+def test_virtual_clock_holds_time_while_a_chain_of_wake_ups_is_still_running():
+    """A cancelled task ending and its successor starting take more loop turns than the
+    fixed settle_yields: time must not jump to the next sleeper (a tick) meanwhile."""
+    async def main():
+        clock = VirtualClock(settle_yields=4)
+        pump = asyncio.create_task(clock.run())
+        tick = asyncio.create_task(clock.sleep_until(1.0))   # the next sleeper: a tick at 1.0
+        seen = []
+
+        async def chain():
+            for _ in range(40):   # ten times the fixed turns
+                await asyncio.sleep(0)
+            seen.append(clock.now())
+
+        await asyncio.gather(chain(), tick)
+        assert seen == [0.0] and clock.now() == 1.0
+        pump.cancel()
+
+    asyncio.run(main())
