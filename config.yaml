@@ -112,10 +112,10 @@ speech:                       # speech recognition (thesis 5.3.5)
   min_agreement: 0.5          # ... whose reading is kept at this word agreement with the model's
   streaming: false            # true: decode while the visitor speaks (less accurate here)
   virtual_latency:            # virtual clock (rmdb demo/experiment): the recogniser hands an utterance
-                              # over base_s + per_speech_s x its length after its end (measured on the
-                              # live path: rmdb bench recogniser-latency; pocketsphinx, streaming false)
-    base_s: 0.16
-    per_speech_s: 0.35
+                              # over base_s + per_speech_s x its length after its end mark (rmdb bench
+                              # recogniser-latency, CPU-time fit: pocketsphinx, streaming false)
+    base_s: 0.294
+    per_speech_s: 0.177
   virtual_latency_s: null     # virtual clock: a fixed recogniser latency instead (s)
 
 gaze:                         # the gaze layer (Table 3.2 #1, appendix B)

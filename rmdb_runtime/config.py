@@ -25,10 +25,10 @@ MAX_CONFIG_BYTES = MAX_YAML_BYTES   # a config is a few KB; more is a mistake or
 LOG_LEVELS = ("DEBUG", "INFO", "WARNING", "ERROR")
 LAYER_NAMES = ("gaze", "gesture", "face")   # the executor's layers (executor.LAYER_PARTS)
 CLOCKS = ("real", "virtual")
-# `rmdb bench recogniser-latency --models pocketsphinx` fit (README "What the demo's response
-# times include"): end-of-speech mark -> utterance, pocketsphinx decoding each utterance whole
-RECOGNISER_BASE_S = 0.16
-RECOGNISER_PER_SPEECH_S = 0.35
+# `rmdb bench recogniser-latency --models pocketsphinx` (CPU-time fit; README "What the demo's
+# response times include"): end-of-speech mark -> utterance, pocketsphinx decoding it whole at its end
+RECOGNISER_BASE_S = 0.294
+RECOGNISER_PER_SPEECH_S = 0.177
 
 
 def _layers_check(v):

@@ -67,3 +67,11 @@ def test_report_of_a_hand_computed_log(log_path):
     assert rep["speaker_ratio"] == pytest.approx(2 / 3)
     assert rep["interruptions"] == 3                      # bob's greeting and two utterances
     assert rep["unanswered"] == 1
+
+
+def test_same_length_ratio_compares_alpha_and_beta_utterances_of_one_length(log_path):
+    sl = report([str(log_path)])["systems"]["by_hand"]["alpha_over_beta_same_length"]
+    # only 1.0 s has both: alpha bob 0.75; beta 0.5, 0.25, 0.5 (amy's 1.5 s alpha has no beta twin)
+    assert sl["lengths_s"] == [1.0]
+    assert (sl["alpha_matched"], sl["beta_matched"]) == (1, 3)
+    assert sl["ratio"] == pytest.approx(0.75 / ((0.5 + 0.25 + 0.5) / 3))

@@ -179,22 +179,23 @@ def synthesize_clips(out: Path, conditions=CONDITIONS, sentences: Path = ESPEAK_
 
 
 # ---- measuring ------------------------------------------------------------------------------
-def stream_clip(rec, pcm: bytes) -> tuple[list, list[float]]:
+def stream_clip(rec, pcm: bytes, clock=time.perf_counter) -> tuple[list, list[float]]:
     """Utterances of `pcm` fed in BLOCK_S blocks, and per utterance the latency a live
-    stream would see: stream time fed after its end mark + the wall time to decode it."""
+    stream would see: stream time fed after its end mark + the time to decode it (`clock`:
+    wall time, or time.process_time for the CPU time, which other processes do not inflate)."""
     step = int(BLOCK_S * SAMPLE_RATE_HZ) * 2
     rec.reset()
     utts, lat = [], []
     fed_s = 0.0
     for k in range(0, len(pcm) + step, step):
         block = pcm[k:k + step]
-        t0 = time.perf_counter()
+        t0 = clock()
         if block:
             fed_s += len(block) / (2 * SAMPLE_RATE_HZ)
             got = rec.accept(block)
         else:
             got = rec.finish()
-        wall = time.perf_counter() - t0
+        wall = clock() - t0
         for u in got:
             utts.append(u)
             lat.append(max(0.0, fed_s - u.end_s) + wall)

@@ -57,7 +57,7 @@ def _speech(args) -> dict:
 
 def _recogniser_latency(args) -> dict:
     from ..bench.recogniser_latency import run
-    return run(args.models.split(","), args.workdir, args.repeats, args.seed)
+    return run(args.models.split(","), args.workdir, args.repeats, args.seed, args.live)
 
 
 def _rules(args) -> dict:
@@ -169,6 +169,8 @@ def register(sub, common) -> None:
     brl.add_argument("--repeats", type=int, default=1, help="each sentence and voice this many times")
     brl.add_argument("--seed", type=int, default=0, help="order of the utterances")
     brl.add_argument("--workdir", help="keep the recordings here")
+    brl.add_argument("--live", action="store_true", help="also on the daemon's path on the real clock (the "
+                     "recording played in real time through the listener and the recogniser process)")
     br = bench("rules", _rules)
     br.add_argument("--rules", type=int, default=200, help="synthetic rule count")
     br.add_argument("--events", type=int, default=2000)

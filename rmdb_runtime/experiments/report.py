@@ -4,7 +4,8 @@
   setpoint of the robot's gesture, split into alpha (the utterance came while the robot was
   still performing: the person interrupted) and beta; the voice's start is reported beside
   it (voice_response_s), from the same moment, and the robot's own share (after_heard_s:
-  from the recogniser's hand-over to the first setpoint);
+  from the recogniser's hand-over to the first setpoint), and alpha/beta on utterances of
+  the same length (the recogniser's latency grows with the length: same_length_ratio);
 - subjects, speakers and speaker ratio = speakers / subjects (6.2, Table 6.2, Fig. 6.4);
 - residence time (6.2.4, Fig. 6.5): from the moment a speaker starts speaking (their first
   utterance's start) to leaving (or to the end of the log when they never left); a log
@@ -26,6 +27,7 @@ import numpy as np
 from ..errors import RmdbError
 
 SYSTEM_ORDER = ("UI+NP", "I+NP", "UI+P", "I+P")
+LENGTH_DIGITS = 2      # utterance lengths equal to 10 ms are the same length
 
 
 def read_log(path: str | Path) -> list[dict]:
@@ -86,6 +88,31 @@ def is_alpha(rec: dict) -> bool:
     return bool(rec.get("overlapped", rec.get("interrupted")))
 
 
+def speaking_s(rec: dict) -> float | None:
+    """How long the subject spoke (None where the log has no start)."""
+    if rec.get("utterance_start_s") is None or rec.get("utterance_end_s") is None:
+        return None
+    return round(rec["utterance_end_s"] - rec["utterance_start_s"], LENGTH_DIGITS)
+
+
+def same_length_ratio(alpha_r: list[dict], beta_r: list[dict]) -> dict:
+    """alpha/beta on utterances of the same length: per length that has both, the alpha and
+    the beta mean response, each weighted by the alpha count at that length (so the beta
+    side takes the alpha side's mix of lengths). The recogniser's latency grows with the
+    utterance, so a plain alpha/beta also compares two mixes of lengths."""
+    by_len: dict[float, tuple[list, list]] = {}
+    for recs, k in ((alpha_r, 0), (beta_r, 1)):
+        for r in recs:
+            if (length := speaking_s(r)) is not None and (rs := response_s(r)) is not None:
+                by_len.setdefault(length, ([], []))[k].append(rs)
+    both = {L: ab for L, ab in by_len.items() if ab[0] and ab[1]}
+    a = sum(len(al) * np.mean(al) for al, _ in both.values())
+    b = sum(len(al) * np.mean(be) for al, be in both.values())
+    return {"ratio": float(a / b) if both and b > 0 else None,
+            "alpha_matched": sum(len(al) for al, _ in both.values()),
+            "beta_matched": sum(len(be) for _, be in both.values()), "lengths_s": sorted(both)}
+
+
 def _ratio(alpha, beta) -> float | None:
     a, b = _stats(alpha)["mean"], _stats(beta)["mean"]
     return a / b if a is not None and b else None
@@ -117,6 +144,7 @@ def system_report(records: list[dict]) -> dict:
         "after_heard_s": {"alpha": _stats(after_heard_s(r) for r in alpha_r),
                           "beta": _stats(after_heard_s(r) for r in beta_r)},
         "alpha_over_beta": _ratio(alpha, beta),
+        "alpha_over_beta_same_length": same_length_ratio(alpha_r, beta_r),
         "interruptions": sum(1 for r in records if r.get("interrupted")),
         "unanswered": len(utt) - len(answered),
         "subjects": len(subjects), "speakers": len(first_said),
@@ -148,8 +176,8 @@ def report(paths: list[str], plots_dir: str | None = None) -> dict:
 
 def format_table(rep: dict) -> str:
     """One row per system: response (first setpoint) and voice means in ms, alpha/beta."""
-    rows = ["system  alpha n  alpha ms  beta n  beta ms  a/b  voice a ms  voice b ms  heard+ a ms  "
-            "heard+ b ms  interrupts  unanswered  subjects  speakers  ratio  residence s"]
+    rows = ["system  alpha n  alpha ms  beta n  beta ms  a/b  a/b same length (n a, b)  voice a ms  voice b ms  "
+            "heard+ a ms  heard+ b ms  interrupts  unanswered  subjects  speakers  ratio  residence s"]
 
     def fmt(x, width, scale=1e3, digits=0):
         return f"{x * scale:{width}.{digits}f}" if x is not None else f"{'-':>{width}}"
@@ -158,8 +186,11 @@ def format_table(rep: dict) -> str:
         a, b = r["response_s"]["alpha"], r["response_s"]["beta"]
         va, vb = r["voice_response_s"]["alpha"], r["voice_response_s"]["beta"]
         ha, hb = r["after_heard_s"]["alpha"], r["after_heard_s"]["beta"]
+        sl = r["alpha_over_beta_same_length"]
         rows.append(f"{s:7s} {a['n']:7d} {fmt(a['mean'], 9)} {b['n']:7d} {fmt(b['mean'], 8)} "
-                    f"{fmt(r['alpha_over_beta'], 4, 1, 1)} {fmt(va['mean'], 11)} {fmt(vb['mean'], 11)} "
+                    f"{fmt(r['alpha_over_beta'], 4, 1, 2)} {fmt(sl['ratio'], 5, 1, 2)} "
+                    f"({sl['alpha_matched']:2d}, {sl['beta_matched']:2d}){'':12s} "
+                    f"{fmt(va['mean'], 11)} {fmt(vb['mean'], 11)} "
                     f"{fmt(ha['mean'], 12)} {fmt(hb['mean'], 12)} "
                     f"{r['interruptions']:11d} {r['unanswered']:11d} {r['subjects']:9d} {r['speakers']:9d} "
                     f"{fmt(r['speaker_ratio'], 6, 1, 2)} {fmt(r['residence_s']['mean'], 12, 1, 1)}")
