@@ -119,6 +119,15 @@ def test_a_dict_given_to_make_driver_is_checked_like_the_config(robot):
     ("recording:\n  path: 5\n", r"bad.yaml:2: key 'recording.path': expected a string \(a path\), got 5"),
     ("recording:\n  path: /nonexistent/dir/x.mcap\n",
      r"bad.yaml:2: key 'recording.path': the directory /nonexistent/dir does not exist"),
+    # the recogniser's latency model (virtual clock): each key named, virtual_rtf gone
+    ("speech:\n  virtual_latency:\n    base_s: -0.1\n",
+     r"bad.yaml:3: key 'speech.virtual_latency.base_s': must not be negative"),
+    ("speech:\n  virtual_latency:\n    per_speech_s: fast\n",
+     r"bad.yaml:3: key 'speech.virtual_latency.per_speech_s': expected a number"),
+    ("speech:\n  virtual_latency:\n    per_s: 0.3\n",
+     r"bad.yaml:3: key 'speech.virtual_latency.per_s': unknown key \(known: base_s, per_speech_s\)"),
+    ("speech:\n  virtual_latency: 0.3\n", r"bad.yaml:2: key 'speech.virtual_latency': expected a mapping"),
+    ("speech:\n  virtual_rtf: 0.29\n", r"bad.yaml:2: key 'speech.virtual_rtf': unknown key"),
 ])
 def test_bounds_and_choices_come_from_the_field_declarations(tmp_path, text, pattern):
     with pytest.raises(ConfigError, match=pattern):
@@ -148,21 +157,6 @@ def test_a_partial_config_elsewhere_finds_the_shipped_files_for_what_it_leaves_o
     assert cfg.robot_description == shipped("database/robot.yaml").resolve()
     assert cfg.rules.directory == shipped("rules").resolve()
     assert cfg.control.socket_path == (tmp_path / "lab.sock").resolve()   # written: the file's dir
-
-
-@pytest.mark.parametrize("text, pattern", [
-    ("speech:\n  virtual_latency:\n    base_s: -0.1\n",
-     r"bad.yaml:3: key 'speech.virtual_latency.base_s': must not be negative"),
-    ("speech:\n  virtual_latency:\n    per_speech_s: fast\n",
-     r"bad.yaml:3: key 'speech.virtual_latency.per_speech_s': expected a number"),
-    ("speech:\n  virtual_latency:\n    per_s: 0.3\n",
-     r"bad.yaml:3: key 'speech.virtual_latency.per_s': unknown key \(known: base_s, per_speech_s\)"),
-    ("speech:\n  virtual_latency: 0.3\n", r"bad.yaml:2: key 'speech.virtual_latency': expected a mapping"),
-    ("speech:\n  virtual_rtf: 0.29\n", r"bad.yaml:2: key 'speech.virtual_rtf': unknown key"),
-])
-def test_the_recogniser_latency_model_is_checked_key_by_key(tmp_path, text, pattern):
-    with pytest.raises(ConfigError, match=pattern):
-        load_config(_written(tmp_path, text))
 
 
 def test_the_recogniser_latency_model_loads_partly_given(tmp_path):
