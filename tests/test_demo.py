@@ -260,10 +260,10 @@ def test_the_virtual_clock_hands_utterances_over_after_the_configured_latency_mo
     """speech.virtual_latency: heard = end of speech + base_s + per_speech_s x length (frozen
     clock, so nothing else moves time); a fixed speech.virtual_latency_s overrides it."""
     scenario = tmp_path / "two.yaml"
-    scenario.write_text("name: two\nduration_s: 30\nevents:\n"
+    scenario.write_text("name: two\nduration_s: 12\nevents:\n"
                         "  - {t: 0.5, arrive: amy, at: [0.0, 1.2, 1.5]}\n"
-                        "  - {t: 12.0, say: Hello, by: amy, lasts: 0.5}\n"
-                        "  - {t: 22.0, say: Where is the bathroom, by: amy, lasts: 3.0}\n")
+                        "  - {t: 3.0, say: Hello, by: amy, lasts: 0.5}\n"
+                        "  - {t: 8.0, say: Where is the bathroom, by: amy, lasts: 3.0}\n")
     for overrides, expected_s in (
             ({"speech.virtual_latency": {"base_s": 0.25, "per_speech_s": 0.2}}, [0.25 + 0.1, 0.25 + 0.6]),
             ({"speech.virtual_latency_s": 0.4}, [0.4, 0.4])):
