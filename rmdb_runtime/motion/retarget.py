@@ -35,6 +35,7 @@ REQUIRED = ("pelvis", "neck", "head", "shoulder_l", "elbow_l", "wrist_l", "shoul
 FD_STEP_RAD = 1e-4
 DAMPING = 1e-3
 SMOOTH_FRAMES = 5
+BRANCH_SWITCH_M = 0.02   # a frame leaves the previous frame's IK branch only for a fit this much closer
 VELOCITY_SHARE = 0.9     # retargeted motion stays under this share of each velocity limit
 MAX_STRETCH = 2.0        # a capture too fast for the valves is played at most this much slower
 
@@ -135,27 +136,35 @@ def chain_marker_positions(robot, q: np.ndarray, cols: tuple[int, ...]) -> np.nd
 
 
 @numba.njit(cache=True, nogil=True)
+def _dls_step(qi, qs, idx, target, fd_step, damping, parent, origin, axis, channel, mframe, moff):
+    """One damped-least-squares step for pose qi (finite-difference Jacobian of the markers along
+    their chains): (the step over idx, the largest residual before it). qs: scratch (k+1, 42)."""
+    k, nm = idx.shape[0], mframe.shape[0]
+    for j in range(k + 1):
+        qs[j] = qi
+        if j > 0:
+            qs[j, idx[j - 1]] += fd_step
+    ms = _chain_kernel(qs, parent, origin, axis, channel, mframe, moff).reshape(k + 1, nm * 3)
+    r = target - ms[0]
+    jac = np.empty((nm * 3, k))
+    for j in range(k):
+        jac[:, j] = (ms[j + 1] - ms[0]) / fd_step
+    a = jac.T @ jac + damping * np.eye(k)
+    return np.linalg.solve(a, jac.T @ r), np.abs(r).max()
+
+
+@numba.njit(cache=True, nogil=True)
 def _ik_kernel(q, idx, lo, hi, targets, iters, tol_m, fd_step, damping, parent, origin, axis, channel, mframe, moff):
     """marker_ik's loop, compiled: every pose steps together until every residual is under tol_m."""
     n, k = q.shape[0], idx.shape[0]
-    nm = mframe.shape[0]
     qs = np.empty((k + 1, q.shape[1]))
     for _ in range(iters):
         worst = 0.0
         steps = np.zeros((n, k))
         for i in range(n):
-            for j in range(k + 1):
-                qs[j] = q[i]
-                if j > 0:
-                    qs[j, idx[j - 1]] += fd_step
-            ms = _chain_kernel(qs, parent, origin, axis, channel, mframe, moff).reshape(k + 1, nm * 3)
-            r = targets[i] - ms[0]
-            worst = max(worst, np.abs(r).max())
-            jac = np.empty((nm * 3, k))
-            for j in range(k):
-                jac[:, j] = (ms[j + 1] - ms[0]) / fd_step
-            a = jac.T @ jac + damping * np.eye(k)
-            steps[i] = np.linalg.solve(a, jac.T @ r)
+            steps[i], w = _dls_step(q[i], qs, idx, targets[i], fd_step, damping,
+                                    parent, origin, axis, channel, mframe, moff)
+            worst = max(worst, w)
         if worst < tol_m:
             break
         for i in range(n):
@@ -164,19 +173,66 @@ def _ik_kernel(q, idx, lo, hi, targets, iters, tol_m, fd_step, damping, parent, 
     return q
 
 
-def marker_ik(robot, q, joints, names, targets, iters=25, tol_m=1e-6):
+@numba.njit(cache=True, nogil=True)
+def _solve_pose(qi, qs, idx, lo, hi, target, iters, tol_m, fd_step, damping,
+                parent, origin, axis, channel, mframe, moff):
+    """Pose qi (in place) iterated until its largest residual is under tol_m -> its residual
+    norm (m) at the end."""
+    k = idx.shape[0]
+    for _ in range(iters):
+        step, w = _dls_step(qi, qs, idx, target, fd_step, damping, parent, origin, axis, channel, mframe, moff)
+        if w < tol_m:
+            break
+        for j in range(k):
+            qi[idx[j]] = min(max(qi[idx[j]] + step[j], lo[j]), hi[j])
+    qs[0] = qi
+    m = _chain_kernel(qs[:1], parent, origin, axis, channel, mframe, moff).reshape(-1)
+    return np.sqrt(np.sum((target - m) ** 2))
+
+
+@numba.njit(cache=True, nogil=True)
+def _ik_sequence_kernel(q, idx, lo, hi, targets, iters, tol_m, fd_step, damping, switch_m,
+                        parent, origin, axis, channel, mframe, moff):
+    """marker_ik over a time series, branch-continuous: frame i is solved from frame i-1's
+    solution, and from its own q (the fresh start every frame used to get); the fresh solution
+    is taken only when it reaches the targets switch_m closer (the arm must change branch, e.g.
+    at a joint limit), so a wave stays on the branch it is on instead of flipping between two
+    equally good ones from frame to frame."""
+    n, k = q.shape[0], idx.shape[0]
+    qs = np.empty((k + 1, q.shape[1]))
+    warm = np.empty(q.shape[1])
+    for i in range(n):
+        fresh = _solve_pose(q[i], qs, idx, lo, hi, targets[i], iters, tol_m, fd_step, damping,
+                            parent, origin, axis, channel, mframe, moff)
+        if i == 0:
+            continue
+        warm[:] = q[i]
+        for j in range(k):
+            warm[idx[j]] = q[i - 1, idx[j]]
+        kept = _solve_pose(warm, qs, idx, lo, hi, targets[i], iters, tol_m, fd_step, damping,
+                           parent, origin, axis, channel, mframe, moff)
+        if kept <= fresh + switch_m:
+            q[i] = warm
+    return q
+
+
+def marker_ik(robot, q, joints, names, targets, iters=25, tol_m=1e-6, sequence=False):
     """Batched damped least squares: move `joints` so markers `names` reach targets (N, M, 3),
     stopping early once every residual is under tol_m. Compiled, with forward kinematics along
     the markers' chains only (`chain_marker_positions`): a key-pose correction is a fraction of
-    a millisecond."""
+    a millisecond. `sequence`: q's rows are successive frames, each solved from the previous
+    frame's solution (`_ik_sequence_kernel`)."""
     idx = np.asarray(robot.indices(joints), dtype=np.int64)
     mi = _marker_index(robot)
     cols = tuple(mi[n] for n in names)
     lo, hi = robot.lower[idx].astype(float), robot.upper[idx].astype(float)
     n = q.shape[0]
     t = np.ascontiguousarray(np.asarray(targets, dtype=float).reshape(n, -1))
-    out = _ik_kernel(np.ascontiguousarray(q, dtype=float), idx, lo, hi, t, int(iters), float(tol_m),
-                     FD_STEP_RAD, DAMPING, *_chain(robot, cols))
+    args = (np.ascontiguousarray(q, dtype=float), idx, lo, hi, t, int(iters), float(tol_m), FD_STEP_RAD, DAMPING)
+    if sequence:
+        out = _ik_sequence_kernel(*args, BRANCH_SWITCH_M, *_chain(robot, cols))
+    else:
+        out = _ik_kernel(*args, *_chain(robot, cols))
     q[...] = out
     return q
 
@@ -207,8 +263,10 @@ def limit_velocity(q: np.ndarray, vmax: np.ndarray, rate_hz: float) -> np.ndarra
     return one_way(0.5 * (fwd + bwd))       # the average of two feasible paths, made feasible
 
 
-def retarget(seq: MarkerSequence, robot, correspondences: dict[str, str]) -> Retargeted:
-    """`correspondences` maps each robot marker of REQUIRED to a marker of the capture."""
+def retarget(seq: MarkerSequence, robot, correspondences: dict[str, str], continuous: bool = True) -> Retargeted:
+    """`correspondences` maps each robot marker of REQUIRED to a marker of the capture.
+    `continuous` (the default): the first pass solves frame after frame, each from the one
+    before (branch-continuous); else every frame from neutral, as before."""
     missing = [m for m in REQUIRED if m not in correspondences]
     if missing:
         raise ValueError(f"retargeting needs capture markers for {missing}")
@@ -237,7 +295,8 @@ def retarget(seq: MarkerSequence, robot, correspondences: dict[str, str]) -> Ret
                 names.append(b)
                 start = base[:, mi[a]] if not targets else targets[-1]
                 targets.append(start + length[(a, b)] * direction[(a, b)])
-            qv = marker_ik(robot, qv, joints, names, np.stack(targets, axis=1))
+            qv = marker_ik(robot, qv, joints, names, np.stack(targets, axis=1),
+                           sequence=continuous and stage == 0)
         if stage == 0:       # continuity: smooth the independent per-frame solutions, refine
             qv = _smooth(qv, SMOOTH_FRAMES)
             qv = np.clip(qv, robot.lower, robot.upper)
