@@ -338,7 +338,8 @@ def cmd_build(args) -> int:
         from ..motiondb.index import open_index
 
         index = open_index(args.index)
-    result = build.build(args.out, spec, robot, lib, progress=lambda m: print(m, file=sys.stderr), index=index)
+    result = build.build(args.out, spec, robot, lib, progress=lambda m: print(m, file=sys.stderr), index=index,
+                         jobs=args.jobs)
     emit_json(result, args.json or "-")
     return 0
 
@@ -482,6 +483,8 @@ def register(sub, common, common_without_config) -> None:
     dbb.add_argument("--index", help="a bomf index (`rmdb db index`) of exactly the build's captures, "
                                      "searched instead of indexing them again")
     add_json_option(dbb)
+    dbb.add_argument("--jobs", type=int, default=None,
+                     help="worker processes reading the captures and retargeting the gestures (default: every core)")
     dbb.set_defaults(func=cmd_build)
 
     dba = dbsub.add_parser("add-gesture", help="a new gesture from a reference clip: its declaration file "

@@ -202,10 +202,13 @@ def checked_entries(entries: list[GestureEntry], robot) -> tuple[list[GestureEnt
     return good, refused
 
 
-def build(out_dir: str | Path, spec, robot, library, progress=print, only=None, index=None) -> dict:
+def build(out_dir: str | Path, spec, robot, library, progress=print, only=None, index=None,
+          jobs: int | None = None) -> dict:
     """The whole database from a BuildSpec (`build_spec.py`); files written atomically. With
     `only` (gesture names), just those captured gestures are (re)built and their provenance
-    replaced; the rest of the directory is kept (`rmdb db add-gesture`)."""
+    replaced; the rest of the directory is kept (`rmdb db add-gesture`). The captures are read
+    and the captured gestures retargeted over `jobs` processes (default: every core)."""
+    import os
     import time
 
     import yaml
@@ -215,10 +218,11 @@ def build(out_dir: str | Path, spec, robot, library, progress=print, only=None, 
     out.mkdir(parents=True, exist_ok=True)
     from ..robot.collision import SelfCollisionChecker
 
+    jobs = jobs or os.cpu_count() or 1
     checker = SelfCollisionChecker(robot)
-    search = capture_search(spec, index) if index is not None else None
+    search = capture_search(spec, index, jobs) if index is not None else None
     entries, prov, hashes, skipped, rejected = build_captured(robot, spec, library, progress, checker, only,
-                                                              search=search)
+                                                              search=search, jobs=jobs)
     if only is None:
         e, p = build_authored(robot, library, skip={x.name for x in entries}, progress=progress, checker=checker)
         entries += e

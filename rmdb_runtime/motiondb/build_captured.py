@@ -89,30 +89,71 @@ def file_sha256(path: str | Path) -> str:
     return h.hexdigest()
 
 
-def load_captures(spec) -> Captures:
-    """The spec's capture directories: BVH (labels from Bandai file names) and MSRC-12 (labels
-    and action points from the tagstreams); a file that cannot be read is skipped and listed."""
-    from ..motion.classify.evaluation import load_msrc12
-    from ..motion.mocap.load import LoadOptions, load_directory
-
-    out = Captures()
+def capture_jobs(spec) -> list[tuple]:
+    """The spec's capture files in build order, each (format, file, MSRC-12 tagstream or None,
+    skeleton), and the capture directories that do not exist."""
+    jobs, missing = [], []
     for fmt, directory, skeleton in spec.captures:
         if not directory.is_dir():
-            out.skipped.append((str(directory), "no such directory"))
+            missing.append((str(directory), "no such directory"))
             continue
-        opts = LoadOptions(skeleton=skeleton)
         if fmt == "msrc12":
-            recs, skipped = load_msrc12(directory, opts=opts)
-            for r in recs:
-                out.add(r.seq, r.gesture, r.tags)
+            tagfiles = {p.stem.lower(): p for p in directory.glob("*") if p.suffix.lower() == ".tagstream"}
+            jobs += [(fmt, f, tagfiles.get(f.stem.lower()), skeleton) for f in sorted(directory.glob("*.csv"))]
         else:
-            loaded = load_directory(directory, fmt, opts)
-            skipped = loaded.skipped
-            for s in loaded.sequences:
-                m = _BANDAI_LABEL.search(Path(s.source).name)
-                out.add(s, m.group(1) if m else "")
-        out.skipped += skipped
-    return out
+            ext = {"bvh": "*.bvh", "c3d": "*.c3d", "kinect": "*.csv"}[fmt]
+            jobs += [(fmt, f, None, skeleton) for f in sorted(directory.glob(ext))]
+    return jobs, missing
+
+
+def load_capture_file(job: tuple, features: bool):
+    """One capture file of `capture_jobs` -> (sequence, label, action points, (features, valid)
+    of the retrieval or None), or (file, reason) when it cannot be read. Runs in a worker."""
+    from ..errors import MocapError
+    from ..motion.classify.evaluation import load_msrc12_file
+    from ..motion.classify.retrieval import MotionIndex, RetrievalConfig
+    from ..motion.mocap.load import LoadOptions, load_capture
+
+    fmt, path, tag_path, skeleton = job
+    opts = LoadOptions(skeleton=skeleton)
+    try:
+        if fmt == "msrc12":
+            rec = load_msrc12_file(path, tag_path, opts)
+            seq, label, tags = rec.seq, rec.gesture, rec.tags
+        else:
+            seq = load_capture(path, fmt, opts)
+            m = _BANDAI_LABEL.search(Path(seq.source).name)
+            label, tags = (m.group(1) if m else ""), None
+    except MocapError as exc:
+        return str(path), str(exc)
+    feat = MotionIndex("bomf", RetrievalConfig()).features(seq) if features else None
+    return seq, label, tags, feat
+
+
+def parallel_map(fn, items: list, jobs: int) -> list:
+    """fn over items in order, spread over `jobs` worker processes (joblib's loky, as the
+    persistent index's extraction); in this process with jobs <= 1."""
+    if jobs <= 1 or len(items) <= 1:
+        return [fn(*it) for it in items]
+    from joblib import Parallel, delayed
+
+    return Parallel(n_jobs=jobs, backend="loky")(delayed(fn)(*it) for it in items)
+
+
+def load_captures(spec, features: bool = False, jobs: int = 1) -> tuple[Captures, list | None]:
+    """The spec's capture directories: BVH (labels from Bandai file names) and MSRC-12 (labels
+    and action points from the tagstreams), read over `jobs` processes; a file that cannot be
+    read is skipped and listed. With `features`, also each capture's retrieval features."""
+    out = Captures()
+    files, out.skipped = capture_jobs(spec)
+    feats = []
+    for r in parallel_map(load_capture_file, [(job, features) for job in files], jobs):
+        if len(r) == 2:
+            out.skipped.append(r)
+            continue
+        out.add(*r[:3])
+        feats.append(r[3])
+    return out, (feats if features else None)
 
 
 def _slice(seq, clip):
@@ -218,13 +259,13 @@ def left_handed(robot, joints: list[str], q: np.ndarray) -> tuple[np.ndarray, bo
     return frames[:, [pos[int(c)] for c in ch]], True
 
 
-def capture_search(spec, index=None):
-    """(Captures, the Bag-of-motion-features index over all of them) for spec.captures.
-    `index`: a persistent index (motiondb/index.py) of exactly these captures, searched
-    instead of building one in memory."""
+def capture_search(spec, index=None, jobs: int = 1):
+    """(Captures, the Bag-of-motion-features index over all of them) for spec.captures, the
+    files read and their features extracted over `jobs` processes. `index`: a persistent
+    index (motiondb/index.py) of exactly these captures, searched instead of building one."""
     from ..motion.classify.retrieval import MotionIndex, RetrievalConfig
 
-    caps = load_captures(spec)
+    caps, feats = load_captures(spec, features=index is None, jobs=jobs)
     if not caps.sequences:
         raise RmdbError(f"{spec.path}: captures: nothing to build from "
                         f"({', '.join(str(d) for _f, d, _s in spec.captures)})")
@@ -232,136 +273,187 @@ def capture_search(spec, index=None):
         from .index import check_index_covers
 
         return caps, check_index_covers(index, [s.source for s in caps.sequences]).index
-    return caps, MotionIndex("bomf", RetrievalConfig()).build(caps.sequences)
+    return caps, MotionIndex("bomf", RetrievalConfig()).build(caps.sequences, features=feats)
 
 
-def build_captured(robot, spec, library=None, progress=print, checker=None, only=None, search=None):
+@dataclass
+class GestureTask:
+    """What one captured gesture's examples are made from, found in the parent process: the
+    first reference's clip, the labelled clips and the ranked candidate spans (sliced
+    sequences), so the retargeting and checks can run in a worker (`gesture_examples`)."""
+    name: str
+    g: object                     # build_spec.CapturedGesture
+    kg: object | None             # its gesture file (keyframes.KeyframeGesture), when known
+    max_error_m: float
+    max_stretch: float
+    references: list[str]         # "file@span" of every reference
+    reference: object             # the first reference's clip (MarkerSequence)
+    rate_hz: float
+    labelled: list[tuple]         # (clip sequence, "file@span (labelled)")
+    candidates: list[tuple]       # (span sequence, "file@span", file name, carries the right label)
+    attribution: str | None
+
+
+def build_captured(robot, spec, library=None, progress=print, checker=None, only=None, search=None,
+                   jobs: int = 1):
     """Examples of spec.captured (or the names in `only`) from spec.captures: (entries,
     provenance per gesture, the captures' file hashes, skipped captures, rejected spans).
-    `search`: a `capture_search(spec)` made before (tests share one)."""
+    `search`: a `capture_search(spec)` made before (tests share one). The search runs here;
+    each gesture's retargeting and checks over `jobs` worker processes."""
     from ..motion.mocap.load import load_capture
-    from ..motion.retarget import CHAINS
 
     wanted = {n: g for n, g in spec.captured.items() if only is None or n in only}
     if not wanted:
         return [], {}, {}, [], []
-    caps, index = search or capture_search(spec)
+    caps, index = search or capture_search(spec, jobs=jobs)
     cfg = index.cfg
-    joints = [j for chain, _ in CHAINS for j in chain]
     root = spec.data_root
-    hashes: dict[str, str] = {}
+    paths: dict[str, Path] = {}
 
     def rel(path) -> str:
         p = Path(path).resolve()
         name = str(p.relative_to(root)) if p.is_relative_to(root) else str(p)
-        if name not in hashes:
-            hashes[name] = file_sha256(p)
+        paths[name] = p
         return name
 
-    entries, prov, rejected = [], {}, []
+    tasks = []
     for name, g in wanted.items():
-        kg = library.keyframes.get(name) if library is not None else None
-        max_error_m = g.retarget_max_error_m or spec.retarget_max_error_m
-        on_robot = Retargeter(robot, checker, g.max_stretch or spec.max_stretch)
-        one_hand = bool(kg and one_armed(kg))
-        keep = [j for j in joints if not (one_hand and j.endswith("_r"))]
-        cols = [joints.index(j) for j in keep]
-        ch_all = robot.indices(joints)
         ref_seqs = []
         for clip in g.references:
             full = load_capture(clip.path, clip.fmt)
             ref_seqs.append((clip, full, *_slice(full, clip)[1:]))
-        _e, _n, ref_q, ref_stretch = on_robot(_slice(ref_seqs[0][1], ref_seqs[0][0])[0])
-        ref_q = ref_q[:, ch_all]
-        if one_hand:
-            ref_q, _ = left_handed(robot, joints, ref_q)
-        ref_q = ref_q[:, cols]
-        examples, sources, counts = [], [], {"retargeting_error": 0, "velocity": 0, "self_collision": 0}
-        found = right = kept_right = mirrored = 0
-        stretches: list[float] = []
-
-        def take(part, span: str) -> str | None:
-            """Retarget one clip; keep it as an example, or say why not."""
-            nonlocal mirrored
-            err, needed, q, stretch = on_robot(part)
-            why = None
-            if err > max_error_m:
-                why = "retargeting_error"
-            elif needed > VELOCITY_MAX_DEVIATION_RAD:
-                why = "velocity"
-            if why is None:
-                q = q[:, ch_all]
-                if one_hand:
-                    q, flipped = left_handed(robot, joints, q)
-                else:
-                    flipped = False
-                example = warp_to(ref_q, q[:, cols])
-                if colliding_examples(robot, checker, robot.indices(keep), example[None])[0]:
-                    why = "self_collision"
-            if why is not None:
-                counts[why] += 1
-                rejected.append({"gesture": name, "span": span, "error_m": round(err, 4),
-                                 "reason": why, **({"velocity_stray_rad": round(needed, 3)} if why == "velocity" else {})})
-                return why
-            mirrored += flipped
-            examples.append(example)
-            stretches.append(round(stretch, 2))
-            sources.append(span + (" (mirrored)" if flipped else "")
-                           + (f" (played {stretch:.2f}x slower)" if stretch > 1.0 else ""))
-            return None
-
-        for clip in g.labelled:                               # given clips, taken as they are
-            take(_slice(load_capture(clip.path, clip.fmt), clip)[0], f"{rel(clip.path)}{_span(clip)} (labelled)")
+        labelled = [(_slice(load_capture(c.path, c.fmt), c)[0], f"{rel(c.path)}{_span(c)} (labelled)")
+                    for c in g.labelled]
         given = {Path(c.path) for c in g.labelled}
         top = CANDIDATES_PER_EXAMPLE * g.examples + len(g.labelled)
         ranked = [index.query(index.query_features(full, a, b), top=top) for _c, full, a, b in ref_seqs]
+        candidates = []
         for sp in merged_spans(ranked, cfg.max_overlap):
-            if len(examples) >= g.examples + len(g.labelled):
-                break
             seq = caps.sequences[sp.recording]
             if Path(seq.source) in given:
                 continue                                      # that file's gesture is given already
-            found += 1
             ok = right_label(caps, sp.recording, sp.start, sp.stop, g.labels) if g.labels else False
-            right += ok
-            span = f"{rel(seq.source)}@{sp.start / seq.rate_hz:.2f}-{sp.stop / seq.rate_hz:.2f}s"
-            if take(seq.with_positions(seq.positions_m[sp.start:sp.stop]), span) is None:
-                kept_right += ok
-        if not examples:
-            raise RmdbError(f"{g.declared_in}: captured.{name}: no span survived retargeting")
-        frames = np.array(examples)
-        key = stroke_start_frame(frames.mean(axis=0))
-        ch = robot.indices(keep)
-        params, pnames = np.zeros((len(frames), 0)), ()
-        measured = measured_parameters(robot, kg, robot.full_frames(ch, frames[:, key])) if kg else None
-        p = {"source": "captures", "references": [rel(c.path) + _span(c) for c in g.references],
-             "declared_in": Path(g.declared_in).name, "spans_found": found,
-             "examples_captured": len(frames), "mirrored_from_the_right_hand": mirrored,
-             "rejected": dict(counts), "retarget_max_error_m": max_error_m,
-             "max_stretch": on_robot.max_stretch, "time_stretch_per_example": stretches,
-             "reference_time_stretch": round(ref_stretch, 2), "labelled_clips_used": sum(s.endswith("(labelled)") for s in sources)}
-        if g.labels:
-            p["labels"] = list(g.labels)
-            p["found_spans_with_the_right_label"] = f"{right}/{found}"
-            p["right_label_share"] = round(right / found, 3) if found else 0.0
-            kept_found = sum(not s.endswith("(labelled)") for s in sources)
-            p["examples_with_the_right_label"] = f"{kept_right}/{kept_found}"
-        if measured is not None:
-            params, pnames = measured, kg.database.parameter_names
-            if g.fill and "x" in pnames:
-                frames, params, sources, fill_prov = fill_hand_area(robot, checker, kg, ch, frames, key,
-                                                                     params, pnames, list(sources))
-                p.update(fill_prov)
-        if spec.attribution:
-            p["data"] = spec.attribution
-        entries.append(GestureEntry(name, tuple(keep), frames, key, params, tuple(pnames), tuple(sources),
-                                    ref_seqs[0][1].rate_hz, "captures"))
-        prov[name] = p
-        progress(f"{name}: {p['examples_captured']} examples from captures"
-                 + (f" ({p['found_spans_with_the_right_label']} found spans right)" if g.labels else "")
-                 + (f", {p.get('filled_blends', 0)} corrected blends fill the target area" if g.fill else "")
+            file = rel(seq.source)
+            candidates.append((seq.with_positions(seq.positions_m[sp.start:sp.stop]),
+                               f"{file}@{sp.start / seq.rate_hz:.2f}-{sp.stop / seq.rate_hz:.2f}s", file, ok))
+        tasks.append(GestureTask(
+            name, g, library.keyframes.get(name) if library is not None else None,
+            g.retarget_max_error_m or spec.retarget_max_error_m, g.max_stretch or spec.max_stretch,
+            [rel(c.path) + _span(c) for c in g.references], _slice(ref_seqs[0][1], ref_seqs[0][0])[0],
+            ref_seqs[0][1].rate_hz, labelled, candidates, spec.attribution))
+    entries, prov, rejected, hashes = [], {}, [], {}
+    for task, (entry, p, rej, examined) in zip(tasks, parallel_map(
+            gesture_examples, [(robot, checker, t) for t in tasks], jobs)):
+        if entry is None:
+            raise RmdbError(f"{task.g.declared_in}: captured.{task.name}: no span survived retargeting")
+        entries.append(entry)
+        prov[task.name] = p
+        rejected += rej
+        for file in [r.split("@")[0] for r in task.references] + [s.split("@")[0] for _q, s in task.labelled] + examined:
+            if file not in hashes:
+                hashes[file] = file_sha256(paths[file])
+        counts = p["rejected"]
+        progress(f"{task.name}: {p['examples_captured']} examples from captures"
+                 + (f" ({p['found_spans_with_the_right_label']} found spans right)" if task.g.labels else "")
+                 + (f", {p.get('filled_blends', 0)} corrected blends fill the target area" if task.g.fill else "")
                  + f"; rejected {counts}")
     return entries, prov, hashes, caps.skipped, rejected
+
+
+def gesture_examples(robot, checker, task: GestureTask):
+    """One captured gesture (a worker's job): the candidate spans taken in order until the
+    gesture has its examples, each retargeted and checked; aligned, measured and, with `fill`,
+    completed by corrected blends. -> (GestureEntry or None when no span survived, provenance,
+    rejected spans, the files of the spans examined)."""
+    from ..motion.retarget import CHAINS
+
+    g, kg, name = task.g, task.kg, task.name
+    joints = [j for chain, _ in CHAINS for j in chain]
+    on_robot = Retargeter(robot, checker, task.max_stretch)
+    one_hand = bool(kg and one_armed(kg))
+    keep = [j for j in joints if not (one_hand and j.endswith("_r"))]
+    cols = [joints.index(j) for j in keep]
+    ch_all = robot.indices(joints)
+    _e, _n, ref_q, ref_stretch = on_robot(task.reference)
+    ref_q = ref_q[:, ch_all]
+    if one_hand:
+        ref_q, _ = left_handed(robot, joints, ref_q)
+    ref_q = ref_q[:, cols]
+    examples, sources, counts = [], [], {"retargeting_error": 0, "velocity": 0, "self_collision": 0}
+    found = right = kept_right = mirrored = 0
+    stretches: list[float] = []
+    rejected, examined = [], []
+
+    def take(part, span: str) -> str | None:
+        """Retarget one clip; keep it as an example, or say why not."""
+        nonlocal mirrored
+        err, needed, q, stretch = on_robot(part)
+        why = None
+        if err > task.max_error_m:
+            why = "retargeting_error"
+        elif needed > VELOCITY_MAX_DEVIATION_RAD:
+            why = "velocity"
+        if why is None:
+            q = q[:, ch_all]
+            if one_hand:
+                q, flipped = left_handed(robot, joints, q)
+            else:
+                flipped = False
+            example = warp_to(ref_q, q[:, cols])
+            if colliding_examples(robot, checker, robot.indices(keep), example[None])[0]:
+                why = "self_collision"
+        if why is not None:
+            counts[why] += 1
+            rejected.append({"gesture": name, "span": span, "error_m": round(err, 4),
+                             "reason": why, **({"velocity_stray_rad": round(needed, 3)} if why == "velocity" else {})})
+            return why
+        mirrored += flipped
+        examples.append(example)
+        stretches.append(round(stretch, 2))
+        sources.append(span + (" (mirrored)" if flipped else "")
+                       + (f" (played {stretch:.2f}x slower)" if stretch > 1.0 else ""))
+        return None
+
+    for part, span in task.labelled:                          # given clips, taken as they are
+        take(part, span)
+    for part, span, file, ok in task.candidates:
+        if len(examples) >= g.examples + len(task.labelled):
+            break
+        found += 1
+        right += ok
+        examined.append(file)
+        if take(part, span) is None:
+            kept_right += ok
+    if not examples:
+        return None, {}, rejected, examined
+    frames = np.array(examples)
+    key = stroke_start_frame(frames.mean(axis=0))
+    ch = robot.indices(keep)
+    params, pnames = np.zeros((len(frames), 0)), ()
+    measured = measured_parameters(robot, kg, robot.full_frames(ch, frames[:, key])) if kg else None
+    p = {"source": "captures", "references": task.references,
+         "declared_in": Path(g.declared_in).name, "spans_found": found,
+         "examples_captured": len(frames), "mirrored_from_the_right_hand": mirrored,
+         "rejected": dict(counts), "retarget_max_error_m": task.max_error_m,
+         "max_stretch": on_robot.max_stretch, "time_stretch_per_example": stretches,
+         "reference_time_stretch": round(ref_stretch, 2), "labelled_clips_used": sum(s.endswith("(labelled)") for s in sources)}
+    if g.labels:
+        p["labels"] = list(g.labels)
+        p["found_spans_with_the_right_label"] = f"{right}/{found}"
+        p["right_label_share"] = round(right / found, 3) if found else 0.0
+        kept_found = sum(not s.endswith("(labelled)") for s in sources)
+        p["examples_with_the_right_label"] = f"{kept_right}/{kept_found}"
+    if measured is not None:
+        params, pnames = measured, kg.database.parameter_names
+        if g.fill and "x" in pnames:
+            frames, params, sources, fill_prov = fill_hand_area(robot, checker, kg, ch, frames, key,
+                                                                 params, pnames, list(sources))
+            p.update(fill_prov)
+    if task.attribution:
+        p["data"] = task.attribution
+    entry = GestureEntry(name, tuple(keep), frames, key, params, tuple(pnames), tuple(sources),
+                         task.rate_hz, "captures")
+    return entry, p, rejected, examined
 
 
 def _span(clip) -> str:

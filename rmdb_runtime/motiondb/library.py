@@ -12,7 +12,6 @@ from __future__ import annotations
 import logging
 from pathlib import Path
 
-import numpy as np
 
 from ..errors import GestureError, RmdbError
 from .store import load_entry
@@ -99,11 +98,11 @@ class GestureLibrary:
 
     def _collision(self, traj: Trajectory) -> tuple[int, str] | None:
         q = self.robot.full_frames(traj.channels, traj.positions)
-        bad = np.flatnonzero(self.checker.collides_batch(q))
-        if not bad.size:
+        bad = self.checker.first_colliding(q)
+        if bad < 0:
             return None
-        contacts = self.checker.contacts(q[bad[0]])
-        return int(bad[0]), ", ".join(f"{c.link_a}/{c.link_b}" for c in contacts) or "contact"
+        contacts = self.checker.contacts(q[bad])
+        return bad, ", ".join(f"{c.link_a}/{c.link_b}" for c in contacts) or "contact"
 
     def render_keyframes(self, name: str, params: dict | None = None) -> Trajectory:
         """The authored keyframe rendering, database or not (what the database is built from)."""
@@ -125,7 +124,9 @@ def library_from_config(cfg, robot, rate_hz: float | None = None, database: str 
     `database` instead) and options, checking every database synthesis for self-collision."""
     from ..robot.collision import SelfCollisionChecker
 
+    checker = SelfCollisionChecker(robot)
+    checker.warm_up()          # a request never pays for loading the checker's kernels
     return GestureLibrary(robot, cfg.gestures_directory, cfg.executor.rate_hz if rate_hz is None else rate_hz,
                           database or cfg.gestures_database,
                           SynthesisOptions(correction=None if cfg.gesture_correction is None
-                                           else frozenset(cfg.gesture_correction)), SelfCollisionChecker(robot))
+                                           else frozenset(cfg.gesture_correction)), checker)

@@ -185,6 +185,17 @@ def poses_collide(qs, parent, origin, axis, channel, link_frame, link_a, link_b,
     return out
 
 
+@numba.njit(cache=True, nogil=True)
+def first_colliding_pose(qs, parent, origin, axis, channel, link_frame, link_a, link_b, radii, pairs):
+    """(N, 42) poses -> the index of the first self-colliding one, -1 when none: a trajectory's
+    check stops at its first contact."""
+    for p in range(qs.shape[0]):
+        seg = fk_segments(qs[p], parent, origin, axis, channel, link_frame, link_a, link_b)
+        if first_collision(seg, radii, pairs) >= 0:
+            return p
+    return -1
+
+
 def _rotation_z_to(direction: np.ndarray) -> np.ndarray:
     """A rotation taking +z onto `direction` (unit)."""
     z = np.array([0.0, 0.0, 1.0])
@@ -229,9 +240,13 @@ class SelfCollisionChecker:
 
     # ---- fast path ---------------------------------------------------------------------------
     def warm_up(self) -> None:
-        """Compile the numba kernels (cached on disk) before anything time-critical runs."""
+        """Compile the numba kernels (cached on disk) before anything time-critical runs: a
+        kernel's first call loads it from the cache (~15 ms), so the first colliding gesture
+        request would pay for `contacts` otherwise."""
         self.collides(self.robot.neutral)
         self.collides_batch(self.robot.neutral[None])
+        self.first_colliding(self.robot.neutral[None])
+        self.contacts(self.robot.neutral)
 
     def collides(self, q: np.ndarray) -> bool:
         return bool(self.collides_batch(np.asarray(q, dtype=float)[None])[0])
@@ -240,6 +255,11 @@ class SelfCollisionChecker:
         """(N, 42) -> (N,) bool; one numba call (nogil), FK included."""
         q = np.ascontiguousarray(np.atleast_2d(q), dtype=float)
         return poses_collide(q, *self._model, self.radii, self.pairs)
+
+    def first_colliding(self, q: np.ndarray) -> int:
+        """(N, 42) -> the first self-colliding pose's index, -1 when none."""
+        q = np.ascontiguousarray(np.atleast_2d(q), dtype=float)
+        return int(first_colliding_pose(q, *self._model, self.radii, self.pairs))
 
     def segments(self, q: np.ndarray) -> np.ndarray:
         """Capsule end points (L, 2, 3) of one pose by the numba FK."""

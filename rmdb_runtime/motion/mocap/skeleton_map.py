@@ -48,13 +48,30 @@ class SkeletonMap:
         return set(self.markers) <= set(names)
 
 
+_MAPS: dict = {}     # resolved path -> ((mtime_ns, size), SkeletonMap): read once per file version
+
+
 def load_skeleton_map(name_or_path: str | Path) -> SkeletonMap:
+    """The mapping file (a shipped name or a path), parsed once per version of the file: every
+    capture loaded asks for its mapping (a build reads ~850 of them), and an edited file is
+    read again."""
     path = Path(name_or_path)
     if not path.suffix:
         path = SKELETON_DIR / f"{name_or_path}.yaml"
     if not path.exists():
         known = ", ".join(sorted(p.stem for p in SKELETON_DIR.glob("*.yaml")))
         raise MocapError(path, f"no such skeleton mapping (shipped: {known})")
+    st = path.stat()
+    key, version = str(path.resolve()), (st.st_mtime_ns, st.st_size)
+    hit = _MAPS.get(key)
+    if hit is not None and hit[0] == version:
+        return hit[1]
+    mapping = _parse_skeleton_map(path)
+    _MAPS[key] = (version, mapping)
+    return mapping
+
+
+def _parse_skeleton_map(path: Path) -> SkeletonMap:
     doc = read_yaml(path, "skeleton mapping", MocapError)
     if not isinstance(doc, dict):
         raise MocapError(path, "a skeleton mapping is a YAML mapping")
