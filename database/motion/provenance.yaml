@@ -2,9 +2,9 @@ attribution: 'Captured gestures are derived from the Bandai-Namco-Research-Motio
   (Kobayashi et al. 2023, CC BY-NC 4.0: non-commercial use only, with attribution)
   and the MSRC-12 Kinect Gesture Dataset (Fothergill et al., CHI 2012, Microsoft Research;
   non-commercial research use).'
-build_s: 138.5
+build_s: 74.1
 built_with:
-  code_commit: ad0530429b23c7bb97f23546127b7cc5fc242622
+  code_commit: b57c9556c052fea11d0a4a61a2022075d6d455e5
   numba: 0.68.1
   numpy: 2.4.6
   scipy: 1.17.1
@@ -56,27 +56,27 @@ gestures:
       Research; non-commercial research use).'
     declared_in: build.yaml
     examples_captured: 10
-    examples_with_the_right_label: 5/10
-    found_spans_with_the_right_label: 48/54
+    examples_with_the_right_label: 10/10
+    found_spans_with_the_right_label: 10/10
     labelled_clips_used: 0
     labels:
     - wave-right-hand
     - wave-left-hand
     - bye
     max_stretch: 2.0
-    mirrored_from_the_right_hand: 9
+    mirrored_from_the_right_hand: 5
     reference_time_stretch: 2.0
     references:
     - bandai/set2/dataset-2_wave-right-hand_normal_001.bvh
     - bandai/set2/dataset-2_wave-left-hand_normal_001.bvh
     rejected:
-      retargeting_error: 34
+      retargeting_error: 0
       self_collision: 0
-      velocity: 10
+      velocity: 0
     retarget_max_error_m: 0.08
-    right_label_share: 0.889
+    right_label_share: 1.0
     source: captures
-    spans_found: 54
+    spans_found: 10
     time_stretch_per_example:
     - 2.0
     - 2.0
@@ -87,7 +87,7 @@ gestures:
     - 2.0
     - 2.0
     - 2.0
-    - 1.22
+    - 2.0
   BYEBYE_BOTH:
     data: 'Captured gestures are derived from the Bandai-Namco-Research-Motiondataset
       (Kobayashi et al. 2023, CC BY-NC 4.0: non-commercial use only, with attribution)
@@ -157,13 +157,13 @@ gestures:
   POINT:
     captured_hand_range_m:
       x:
-      - 0.27
+      - 0.298
       - 0.577
       y:
-      - -0.115
-      - 0.537
+      - -0.085
+      - 0.472
       z:
-      - -0.063
+      - -0.112
       - 0.736
     coverage_captured_share: 0.0
     coverage_radius_m: 0.1
@@ -174,8 +174,8 @@ gestures:
     declared_in: build.yaml
     examples_captured: 10
     examples_with_the_right_label: 8/10
-    fill_points_self_colliding: 9
-    filled_blends: 9
+    fill_points_self_colliding: 6
+    filled_blends: 12
     found_spans_with_the_right_label: 10/12
     labelled_clips_used: 0
     labels:
@@ -221,8 +221,8 @@ gestures:
       - -0.005
       - 0.455
       z:
-      - 0.313
-      - 0.542
+      - 0.294
+      - 0.533
     coverage_captured_share: 0.0
     coverage_radius_m: 0.1
     data: 'Captured gestures are derived from the Bandai-Namco-Research-Motiondataset
@@ -231,10 +231,10 @@ gestures:
       Research; non-commercial research use).'
     declared_in: build.yaml
     examples_captured: 10
-    examples_with_the_right_label: 8/10
-    fill_points_self_colliding: 8
-    filled_blends: 10
-    found_spans_with_the_right_label: 16/19
+    examples_with_the_right_label: 7/10
+    fill_points_self_colliding: 9
+    filled_blends: 9
+    found_spans_with_the_right_label: 16/20
     labelled_clips_used: 0
     labels:
     - G3
@@ -247,11 +247,11 @@ gestures:
     rejected:
       retargeting_error: 0
       self_collision: 7
-      velocity: 2
+      velocity: 3
     retarget_max_error_m: 0.08
-    right_label_share: 0.842
+    right_label_share: 0.8
     source: captures
-    spans_found: 19
+    spans_found: 20
     time_stretch_per_example:
     - 2.0
     - 2.0
@@ -294,7 +294,7 @@ gestures:
     declared_in: build.yaml
     examples_captured: 12
     examples_with_the_right_label: 12/12
-    found_spans_with_the_right_label: 15/15
+    found_spans_with_the_right_label: 12/12
     labelled_clips_used: 0
     labels:
     - G1
@@ -304,13 +304,13 @@ gestures:
     references:
     - msrc12/P1_2_1_p04.csv@14.00-17.50s
     rejected:
-      retargeting_error: 2
+      retargeting_error: 0
       self_collision: 0
-      velocity: 1
+      velocity: 0
     retarget_max_error_m: 0.08
     right_label_share: 1.0
     source: captures
-    spans_found: 15
+    spans_found: 12
     time_stretch_per_example:
     - 2.0
     - 2.0
@@ -377,7 +377,7 @@ rejected_spans:
   gesture: BOW
   reason: self_collision
   span: msrc12/P3_1_7A_p01.csv@13.07-16.00s
-- error_m: 0.0003
+- error_m: 0.0002
   gesture: BOW
   reason: self_collision
   span: msrc12/P1_2_7_p04.csv@26.33-28.53s
@@ -421,192 +421,6 @@ rejected_spans:
   gesture: BOW
   reason: self_collision
   span: msrc12/P2_2_7_p05.csv@15.50-17.57s
-- error_m: 0.0777
-  gesture: BYEBYE
-  reason: velocity
-  span: bandai/set2/dataset-2_wave-right-hand_normal_001.bvh@0.00-6.20s
-  velocity_stray_rad: 0.852
-- error_m: 0.1479
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-left-hand_normal_001.bvh@0.00-5.00s
-- error_m: 0.0974
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-right-hand_normal_003.bvh@0.03-5.83s
-- error_m: 0.1117
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-left-hand_normal_003.bvh@0.03-5.20s
-- error_m: 0.0853
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-right-hand_normal_002.bvh@0.03-5.77s
-- error_m: 0.1114
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-left-hand_normal_002.bvh@0.10-5.20s
-- error_m: 0.098
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-right-hand_normal_004.bvh@0.20-5.90s
-- error_m: 0.1005
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-left-hand_normal_004.bvh@0.03-5.20s
-- error_m: 0.1028
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-right-hand_normal_006.bvh@0.13-6.20s
-- error_m: 0.1216
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-left-hand_normal_005.bvh@0.20-4.20s
-- error_m: 0.0927
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-right-hand_normal_005.bvh@0.10-5.50s
-- error_m: 0.1185
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-left-hand_normal_006.bvh@0.20-4.20s
-- error_m: 0.0943
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-left-hand_normal_003.bvh@3.60-7.03s
-- error_m: 0.0663
-  gesture: BYEBYE
-  reason: velocity
-  span: bandai/set2/dataset-2_wave-right-hand_masculine_003.bvh@1.13-7.20s
-  velocity_stray_rad: 0.495
-- error_m: 0.1074
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-left-hand_normal_005.bvh@3.60-7.03s
-- error_m: 0.0497
-  gesture: BYEBYE
-  reason: velocity
-  span: bandai/set2/dataset-2_wave-right-hand_masculine_004.bvh@2.03-7.20s
-  velocity_stray_rad: 0.315
-- error_m: 0.0922
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-left-hand_masculine_002.bvh@0.13-6.17s
-- error_m: 0.1195
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-left-hand_active_001.bvh@1.43-6.00s
-- error_m: 0.0808
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-right-hand_masculine_002.bvh@2.00-7.93s
-- error_m: 0.1021
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-left-hand_active_002.bvh@0.97-5.77s
-- error_m: 0.1047
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-right-hand_masculine_001.bvh@0.07-5.53s
-- error_m: 0.0766
-  gesture: BYEBYE
-  reason: velocity
-  span: bandai/set2/dataset-2_wave-left-hand_active_004.bvh@0.97-5.77s
-  velocity_stray_rad: 1.019
-- error_m: 0.0686
-  gesture: BYEBYE
-  reason: velocity
-  span: bandai/set2/dataset-2_wave-left-hand_active_005.bvh@1.47-6.03s
-  velocity_stray_rad: 1.307
-- error_m: 0.1123
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set1/dataset-1_bye_masculinity_001.bvh@1.53-7.00s
-- error_m: 0.079
-  gesture: BYEBYE
-  reason: velocity
-  span: bandai/set2/dataset-2_wave-left-hand_masculine_001.bvh@2.47-7.37s
-  velocity_stray_rad: 0.72
-- error_m: 0.1524
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set1/dataset-1_bye_tired_001.bvh@2.80-6.97s
-- error_m: 0.0897
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-left-hand_masculine_003.bvh@3.67-7.40s
-- error_m: 0.1562
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set1/dataset-1_bye_active_001.bvh@0.77-4.50s
-- error_m: 0.1086
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-left-hand_masculine_001.bvh@0.07-4.20s
-- error_m: 0.1028
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-right-hand_active_003.bvh@3.17-6.77s
-- error_m: 0.0791
-  gesture: BYEBYE
-  reason: velocity
-  span: bandai/set2/dataset-2_wave-left-hand_masculine_005.bvh@2.87-7.17s
-  velocity_stray_rad: 0.75
-- error_m: 0.0866
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-right-hand_active_006.bvh@1.97-5.60s
-- error_m: 0.0641
-  gesture: BYEBYE
-  reason: velocity
-  span: bandai/set2/dataset-2_wave-left-hand_active_006.bvh@2.00-6.10s
-  velocity_stray_rad: 0.96
-- error_m: 0.0914
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set1/dataset-1_bye_chimpira_001.bvh@0.27-4.30s
-- error_m: 0.1056
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-left-hand_masculine_003.bvh@1.20-4.80s
-- error_m: 0.1029
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-left-hand_masculine_006.bvh@0.40-4.37s
-- error_m: 0.1058
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-right-hand_active_005.bvh@1.50-5.20s
-- error_m: 0.0914
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-left-hand_masculine_005.bvh@0.07-4.00s
-- error_m: 0.0818
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-left-hand_masculine_004.bvh@0.13-3.97s
-- error_m: 0.105
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-left-hand_active_003.bvh@1.40-5.40s
-- error_m: 0.0992
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_wave-left-hand_masculine_004.bvh@2.87-6.60s
-- error_m: 0.085
-  gesture: BYEBYE
-  reason: retargeting_error
-  span: bandai/set2/dataset-2_raise-up-left-hand_masculine_006.bvh@0.03-3.33s
-- error_m: 0.0762
-  gesture: BYEBYE
-  reason: velocity
-  span: bandai/set1/dataset-1_bye_giant_001.bvh@0.73-4.70s
-  velocity_stray_rad: 0.789
-- error_m: 0.0726
-  gesture: BYEBYE
-  reason: velocity
-  span: bandai/set2/dataset-2_wave-left-hand_masculine_006.bvh@3.60-7.03s
-  velocity_stray_rad: 1.163
 - error_m: 0.0
   gesture: POINT
   reason: self_collision
@@ -635,12 +449,12 @@ rejected_spans:
   gesture: PUNCH
   reason: velocity
   span: msrc12/P1_2_3_p04.csv@42.63-43.80s
-  velocity_stray_rad: 0.391
+  velocity_stray_rad: 0.39
 - error_m: 0.0229
   gesture: PUNCH
   reason: velocity
   span: msrc12/P1_2_3_p04.csv@36.53-37.50s
-  velocity_stray_rad: 0.333
+  velocity_stray_rad: 0.33
 - error_m: 0.0023
   gesture: PUNCH
   reason: self_collision
@@ -653,19 +467,11 @@ rejected_spans:
   gesture: PUNCH
   reason: self_collision
   span: msrc12/P1_2_3_p08.csv@16.93-17.80s
-- error_m: 0.0813
-  gesture: SPREAD_BOTH
-  reason: retargeting_error
-  span: msrc12/P1_2_1_p04.csv@36.53-39.50s
-- error_m: 0.0664
-  gesture: SPREAD_BOTH
+- error_m: 0.0502
+  gesture: PUNCH
   reason: velocity
-  span: msrc12/P1_2_1_p04.csv@19.30-22.97s
-  velocity_stray_rad: 0.465
-- error_m: 0.0931
-  gesture: SPREAD_BOTH
-  reason: retargeting_error
-  span: msrc12/P1_2_1_p04.csv@48.03-50.87s
+  span: msrc12/P1_2_3_p08.csv@12.43-13.47s
+  velocity_stray_rad: 0.558
 skipped_captures: []
 source_files_sha256:
   bandai/set1/dataset-1_bow_active_001.bvh: dfca1bec17dbb0d9b105fb48d2ac35cd43961689704a1015694ddc66e05dac49
@@ -675,14 +481,7 @@ source_files_sha256:
   bandai/set1/dataset-1_bow_masculinity_001.bvh: 197bb1ad63bd63c7d1e67514b16de1cb55925fd9d152ad231751243c3fdb4a20
   bandai/set1/dataset-1_bow_normal_001.bvh: 4e390b9c92caf7bb92b49bb0b5df72cf6e9f48900656b55a100a77b6bab0946b
   bandai/set1/dataset-1_bow_tired_001.bvh: 5b88224bce01b0594698f94157962a17490b4ab7cbd795d873154ab40a1b1eaa
-  bandai/set1/dataset-1_bye_active_001.bvh: 8b8dfe1ff3041614c610a61df00eb704e24aa120a12c5721f217e3f15e864a8b
   bandai/set1/dataset-1_bye_angry_001.bvh: 79e46492cc2de435dfdcd30ad7d91e3dd0efa7d8dbd915a937004ba5f8eb1e20
-  bandai/set1/dataset-1_bye_chimpira_001.bvh: 27c6e5c885cb6d0acec174fec19d780ab22e61df48f19c566e3669e01952a199
-  bandai/set1/dataset-1_bye_giant_001.bvh: 1af1000470240d86d446d1df5545fa496e5908e5f29e424e13afd8273213b811
-  bandai/set1/dataset-1_bye_masculinity_001.bvh: 319bf978ce55cc67468782be85d276ba9f346665142a66318b4949f013c1829b
-  bandai/set1/dataset-1_bye_musical_001.bvh: 42163371bc170223b651f25e46391d06f383abf3725e354f01062e520db34e8d
-  bandai/set1/dataset-1_bye_proud_001.bvh: 518c801cd5840d0cf7f782f9ca48a4c5bdce4ff5964027263141c9e0af4bae9e
-  bandai/set1/dataset-1_bye_tired_001.bvh: d6bff6c288b3e55a01337be416647885e3bf8e1f52e7ff1b628fdba19b4acf72
   bandai/set1/dataset-1_call_normal_001.bvh: 7f12a26a95051efe5ec04f277bdd4ed6a9a9f6141faeefe3511efcb729e79765
   bandai/set1/dataset-1_guide_active_001.bvh: 1249b64fe678a83ce48a6cb81c5e353e2d887d2775d90a727ed757eda4138ac6
   bandai/set1/dataset-1_guide_angry_001.bvh: 049efe4527b6659f1c9b7fbae10a4eb574b95552ad3dbf90279f5e7eeb7dfd6c
@@ -693,12 +492,6 @@ source_files_sha256:
   bandai/set1/dataset-1_guide_old_001.bvh: ac26765b8c5269ef009ba09ed82137a63dab1c122e824ed976d7adc9d0856886
   bandai/set1/dataset-1_guide_proud_001.bvh: 088f262fe78f8d9e3ffa4ccd4ca84051b7ab26367426816c197fa9801fcf8005
   bandai/set1/dataset-1_guide_tired_001.bvh: 9c24e0b6b3ee6d22fbe7674fd1a54a4b7497a0b60e3c56181a2f3b1d5cbdc074
-  bandai/set2/dataset-2_raise-up-left-hand_masculine_006.bvh: 7587773ed528f71c732422f1f4f475dfaa69195d2c7238cde43ffdfa9cba0249
-  bandai/set2/dataset-2_raise-up-right-hand_masculine_001.bvh: 0235598509185c0e90aad5de4508e05221c0724ef02ea575e24bd5ded55c9ccf
-  bandai/set2/dataset-2_raise-up-right-hand_masculine_003.bvh: 0d4458f93c6b81713b003b1d4e4870acd13eb9503efd02d48e1bf695fb6aa667
-  bandai/set2/dataset-2_raise-up-right-hand_masculine_004.bvh: ef11faec5ed274d56a0d40d2d8720bd40ee859b5b79d7c77d4c7885a154a2715
-  bandai/set2/dataset-2_raise-up-right-hand_masculine_005.bvh: 573304389b4b6a8791db327f56a5805d485cdd5c39739cf1a1fbe3d3ab871a26
-  bandai/set2/dataset-2_raise-up-right-hand_masculine_006.bvh: 9820aca47f78fb4137c9de5f927f03f51e7ebf25a71a899b80b3918ffb7915a6
   bandai/set2/dataset-2_wave-both-hands_feminine_002.bvh: 0ecbd519904d8f18abc361559587634251a726561b11d7c2035e0fe1040d6d5a
   bandai/set2/dataset-2_wave-both-hands_feminine_003.bvh: 99b60b2bfc5244d5e16845f2798ce4dd2473918027aac6ca61655860010ab350
   bandai/set2/dataset-2_wave-both-hands_feminine_004.bvh: d2ab23ea30c4c55d512c133e0ded16cfbb61547b73d98f4ec120d9e71ed19c64
@@ -710,39 +503,15 @@ source_files_sha256:
   bandai/set2/dataset-2_wave-both-hands_normal_004.bvh: 85bc6478a9594769db5ebafc1d665134d5a65e6fdde6fc9c7ab2e5d6cbe450a3
   bandai/set2/dataset-2_wave-both-hands_normal_005.bvh: dab84774ba9ed76becab4f4c226cc823d4def4873f1007c04d7215ad5109eb1c
   bandai/set2/dataset-2_wave-both-hands_normal_006.bvh: 2f1ab79120178f731703a8420376129c29668df4fdc16b7ef130a882982bc42f
-  bandai/set2/dataset-2_wave-left-hand_active_001.bvh: ecb9bf260a76f0b0cac8572a7f0bd5704fb8b3db9ab098fb16100704b8a027fe
-  bandai/set2/dataset-2_wave-left-hand_active_002.bvh: fb8cc675d94eff901cc76952af758c5de8f49ba6b909208a411af3fa8427008a
-  bandai/set2/dataset-2_wave-left-hand_active_003.bvh: 69d6ab7ce7472adb5373604ceec4a674422666a1dc3a7d50c8db2d9d0b531149
-  bandai/set2/dataset-2_wave-left-hand_active_004.bvh: a7dfa2166debdcf4346ed04103a6d3eb01d99ded8118eb7cf77c65f1e02222d4
-  bandai/set2/dataset-2_wave-left-hand_active_005.bvh: 97dba0192254610372eabb9cf08b69167848c435c5a9be97ac64ff83bf09f8b9
-  bandai/set2/dataset-2_wave-left-hand_active_006.bvh: b18dca3abe6fc22b5e857b6b31d59146b64eb0d7924f4d43a7f2263d4204da6e
-  bandai/set2/dataset-2_wave-left-hand_feminine_002.bvh: 1301d549dd1efaff6e0f94b72713353ff55df1a9197739a617b2f23a84040d73
-  bandai/set2/dataset-2_wave-left-hand_masculine_001.bvh: 20fcc7bc4daa99d1419af16e4d84cab37e61b949b021d521a71302067eb615ef
-  bandai/set2/dataset-2_wave-left-hand_masculine_002.bvh: f0e13f4c2cc362a889b2c681199fb6d28406357c8a21eeb434fe4c743d1ca7b7
-  bandai/set2/dataset-2_wave-left-hand_masculine_003.bvh: 7f97ace246f086ccb582a189d33f79f8022a06d634f627e14ebb6118a03f7628
-  bandai/set2/dataset-2_wave-left-hand_masculine_004.bvh: 013491f0235191aefa1d34ec60addc04ce8b8e51700d4d3c181f0060a6944186
-  bandai/set2/dataset-2_wave-left-hand_masculine_005.bvh: f64d08aa685de5a0ac41bf8a8d7269d57d6c28afc9ecfe09408ee9c620b64fe8
-  bandai/set2/dataset-2_wave-left-hand_masculine_006.bvh: 205f1cb4379dcaa8c1b5a9d28e2e8a384172384adb909200324f22dcfd63f7c8
   bandai/set2/dataset-2_wave-left-hand_normal_001.bvh: 8d0b36f131e7509e7cc107b082a048b0c5b3f65e3251342ec8c0501a5133f5f6
   bandai/set2/dataset-2_wave-left-hand_normal_002.bvh: 500a49b2b2000e606119a90919e3f8c225acefdc81a62d57bc52bdc5439edca4
   bandai/set2/dataset-2_wave-left-hand_normal_003.bvh: 924401118783de8d9be11e6eeda02e4cb09b39bd2dcfe6dc52e8ac64139df501
   bandai/set2/dataset-2_wave-left-hand_normal_004.bvh: 7369f694547fe17fcfc08de8921963c67f803eb0feb24d06e6fc5fcf04a4aeaf
   bandai/set2/dataset-2_wave-left-hand_normal_005.bvh: b0df1f61048c3528ef710ac08fd06d31c9415c40d23e027fe5a88a468f63210e
-  bandai/set2/dataset-2_wave-left-hand_normal_006.bvh: 7150b9a360499d9e620667ed52324d37007bf90c5e5667382ca4a9969185c4d6
-  bandai/set2/dataset-2_wave-right-hand_active_003.bvh: 8240030c6b9d3a56880e0ab74e124e909c78da73a87c7dd49fe1861805afb132
-  bandai/set2/dataset-2_wave-right-hand_active_005.bvh: 416ad6331070a6ec0c50e551c75379d2ebc229de535bdce053458eb24be5007d
-  bandai/set2/dataset-2_wave-right-hand_active_006.bvh: 7a97c741f251022292f913b280e5dd9edd393d48a91baf9891b20c4451ce4f77
-  bandai/set2/dataset-2_wave-right-hand_masculine_001.bvh: d2935d3cb23364894c22f3acf87acff28d3568e974467562b78179754b0ed483
-  bandai/set2/dataset-2_wave-right-hand_masculine_002.bvh: 48bc2b915ddfd7494368f23c71767fb56478d435ef0ffe222d8d4ab34ead395d
-  bandai/set2/dataset-2_wave-right-hand_masculine_003.bvh: 4952add07957f32ff5a6093cc166603375cb185aae6502dfb29ec038c33c3498
-  bandai/set2/dataset-2_wave-right-hand_masculine_004.bvh: 0e192476c812dbc295da254284353d79bab5d4ff7bcef42ecf0292ace13bb709
-  bandai/set2/dataset-2_wave-right-hand_masculine_005.bvh: af8b10b2e36676bf1281e696d5c9611dc41acc591be047de5683109b6818f06d
-  bandai/set2/dataset-2_wave-right-hand_masculine_006.bvh: 1b97343a4558742816a98ce3056fc11295d0c573a33e742ea95e8b3a1fb7c432
   bandai/set2/dataset-2_wave-right-hand_normal_001.bvh: d0e1907bcaa25c6ee0596a9e652b226c532e9af4c01eb860a4bd7487ab2c7c15
   bandai/set2/dataset-2_wave-right-hand_normal_002.bvh: 799b78097fc26edf0a24978959a9ccca60407aab7aa13990b6d57abef9901ded
   bandai/set2/dataset-2_wave-right-hand_normal_003.bvh: a94eeb3feeebf01ef98bc3152c3a47bc324a583265ca5d2e125966d39db5e22c
   bandai/set2/dataset-2_wave-right-hand_normal_004.bvh: c3746676cfc0cedea8a185e1c906954bf2cdc7915f2b2fae1f92c709244d4116
-  bandai/set2/dataset-2_wave-right-hand_normal_005.bvh: bd026ed83f4fa7d7b0686fc83e11b0b24897f170c6a1f9e3ba13bc1b2d614272
   bandai/set2/dataset-2_wave-right-hand_normal_006.bvh: ab30b769a70987e79e1b4d5003ce0062a6af2b6257decdb0c3edd602e1cf61f0
   msrc12/P1_2_1_p04.csv: cc311fdf0a545a160c130d82695c03d81e0dcc5550476ea01e06dd4394ae362e
   msrc12/P1_2_3_p04.csv: fa867a41a9c8f7c1c0bd22ff560c2bf300791d6abb1fcc86ccce5ce6d0508e94
@@ -750,7 +519,6 @@ source_files_sha256:
   msrc12/P1_2_7_p04.csv: 8132e06364e864294c1198a4a8aee6cba3230f5213f06f0caca294c8a67da358
   msrc12/P1_2_7_p08.csv: f5495b745f6b79b95a2acee8f37dd33cd6e63535e56811b0bf2a1d280bc4ed9a
   msrc12/P1_2_8_p04.csv: 414fbf50a59c316d05456addc833a1e8b56cdebf2385d5ca30be15670e764622
-  msrc12/P2_1_1A_p03.csv: 2acc93c913df0d311fefdbde725c55343d43f63c6c993bea5383c2a425628f66
   msrc12/P2_1_1_p03.csv: 45e0cec9fab5e787bbc9011c9b452e495d4127b118cc9ea6d505ce83ab5cf2b3
   msrc12/P2_2_2A_p05.csv: c39d9759f37f2f2d4e32a5ae428151169304803b3395b1d35cf33fe08be06d3b
   msrc12/P2_2_7_p05.csv: aa2b2cb010c8998980b9c29783088fecb8159b4135638edceda8214bb65c9da4
