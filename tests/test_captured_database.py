@@ -113,15 +113,17 @@ def test_found_spans_the_robot_cannot_follow_are_rejected_and_listed(robot, capt
     from rmdb_runtime.robot.collision import SelfCollisionChecker
 
     spec, search = capture_search
-    # a labelled clip the robot cannot follow: the overhead "active" wave, beyond the arm limits
-    overhead = shared_data / "bandai" / "set2" / "dataset-2_wave-both-hands_active_001.bvh"
-    spec.captured["BYEBYE_BOTH"].labelled = [Clip("bvh", overhead, 0.0, 5.0)]
+    # a labelled clip the robot cannot follow: set 1's "active" bye, the hand waved high over the
+    # head beyond the arm's limits (retargeting error ~0.1 m even on one IK branch; set 2's overhead
+    # waves, rejected before the branch-continuous IK, are followed now)
+    overhead = shared_data / "bandai" / "set1" / "dataset-1_bye_active_001.bvh"
+    spec.captured["BYEBYE_BOTH"].labelled = [Clip("bvh", overhead, 0.77, 4.50)]
     checker = SelfCollisionChecker(robot)
     entries, prov, _h, _s, rejected = build_captured(robot, spec, None, lambda m: None, checker,
                                                      only={"BYEBYE_BOTH"}, search=search)
     (wave,) = entries
     assert not colliding_examples(robot, checker, robot.indices(wave.channels), wave.frames).any()
-    assert any(r["span"].startswith(f"bandai/set2/{overhead.name}") for r in rejected)
+    assert any(r["span"].startswith(f"bandai/set1/{overhead.name}") for r in rejected)
     assert all(r["reason"] in ("retargeting_error", "velocity", "self_collision") for r in rejected)
     assert wave.n_examples >= 10 and not any("(labelled)" in s for s in wave.sources)
 

@@ -66,3 +66,10 @@ def test_segment_sampling_is_dense_enough_for_the_tolerance(robot, checker):
     seg = np.stack([checker.segments(q0 + si * (q1 - q0)) for si in s])
     moved = np.linalg.norm(np.diff(seg, axis=0), axis=-1).max()
     assert moved <= 0.01 + 1e-9
+
+
+def test_a_trajectory_check_stops_at_its_first_colliding_pose(robot, checker):
+    q = random_poses(robot, 400, seed=12)
+    hits = np.flatnonzero(checker.collides_batch(q))
+    assert hits.size and checker.first_colliding(q) == hits[0]
+    assert checker.first_colliding(np.concatenate([robot.neutral[None], q[:hits[0]]])) == -1

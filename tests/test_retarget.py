@@ -89,3 +89,28 @@ def test_a_standing_bow_retargeted_onto_the_seated_robot_lifts_its_hands_off_the
     torso = robot.index("torso_pitch")
     assert np.array_equal(lifted[:, torso], out.q[:, torso])     # the bow itself is untouched
     assert np.all(lifted >= robot.lower - 1e-12) and np.all(lifted <= robot.upper + 1e-12)
+
+
+def test_an_overhead_wave_stays_on_one_shoulder_branch_and_the_valves_can_follow_it(robot, checker, shared_data):
+    """Bandai set 2's overhead one-hand wave: solved afresh every frame, the shoulder's IK
+    flips between two solutions (jumps of ~2.8 rad a frame, the fit 0.15 m off); solved from
+    the previous frame it stays on one branch and the valves can play it (issue 15)."""
+    import pytest
+
+    from rmdb_runtime.motion.mocap.load import load_capture
+    from rmdb_runtime.motion.mocap.skeleton_map import load_skeleton_map
+    from rmdb_runtime.motiondb.build_captured import VELOCITY_MAX_DEVIATION_RAD, Retargeter
+
+    path = shared_data / "bandai" / "set2" / "dataset-2_wave-left-hand_normal_001.bvh"
+    if not path.is_file():
+        pytest.skip("no Bandai captures")
+    seq = load_capture(path, "bvh")
+    seq = seq.with_positions(seq.positions_m[:int(5.0 * seq.rate_hz)])
+    mapping = load_skeleton_map("bandai-bvh").retarget
+    arm = robot.indices(["shoulder_pitch_l", "shoulder_roll_l", "shoulder_yaw_l"])
+    fresh, kept = (retarget(seq, robot, mapping, continuous=c) for c in (False, True))
+    jump = {k: float(np.abs(np.diff(o.q_fit[:, arm], axis=0)).max()) for k, o in (("fresh", fresh), ("kept", kept))}
+    assert jump["fresh"] > 1.0 and jump["kept"] < 1.0, jump
+    assert fresh.mean_error_m > 0.1 and kept.mean_error_m < 0.07
+    err, stray, _q, _stretch = Retargeter(robot, checker, 2.0)(seq)
+    assert err == pytest.approx(kept.mean_error_m) and stray <= VELOCITY_MAX_DEVIATION_RAD
