@@ -220,13 +220,19 @@ def build(out_dir: str | Path, spec, robot, library, progress=print, only=None, 
 
     jobs = jobs or os.cpu_count() or 1
     checker = SelfCollisionChecker(robot)
-    search = capture_search(spec, index, jobs) if index is not None else None
+    phases_s = {}                  # wall seconds of each stage, for `rmdb db build`'s report
+    search = None
+    if any(only is None or n in only for n in spec.captured):
+        search = capture_search(spec, index, jobs)
+    phases_s["captures_read_and_searched"] = time.perf_counter() - t0
     entries, prov, hashes, skipped, rejected = build_captured(robot, spec, library, progress, checker, only,
                                                               search=search, jobs=jobs)
+    phases_s["captured_gestures"] = time.perf_counter() - t0 - sum(phases_s.values())
     if only is None:
         e, p = build_authored(robot, library, skip={x.name for x in entries}, progress=progress, checker=checker)
         entries += e
         prov.update(p)
+        phases_s["authored_gestures"] = time.perf_counter() - t0 - sum(phases_s.values())
     entries, refused = checked_entries(entries, robot)
     for entry in entries:
         save_entry(out, entry)
@@ -258,4 +264,5 @@ def build(out_dir: str | Path, spec, robot, library, progress=print, only=None, 
             "captured": {n: {k: v for k, v in p.items() if k not in ("data",)} for n, p in prov.items()
                          if p.get("source") == "captures"},
             "skipped": len(skipped), "rejected_spans": len(rejected), "rejected_gestures": refused,
-            "build_s": round(time.perf_counter() - t0, 1)}
+            "build_s": round(time.perf_counter() - t0, 1), "jobs": jobs,
+            "phases_s": {k: round(v, 1) for k, v in phases_s.items()}}
