@@ -73,3 +73,5 @@ def test_a_trajectory_check_stops_at_its_first_colliding_pose(robot, checker):
     hits = np.flatnonzero(checker.collides_batch(q))
     assert hits.size and checker.first_colliding(q) == hits[0]
     assert checker.first_colliding(np.concatenate([robot.neutral[None], q[:hits[0]]])) == -1
+    free = np.flatnonzero(~checker.collides_batch(q))
+    assert checker.first_free(q) == free[0] and checker.first_free(q[hits[:3]]) == -1

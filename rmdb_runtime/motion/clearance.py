@@ -37,8 +37,8 @@ def lift_clear(robot, checker, q: np.ndarray) -> tuple[np.ndarray, bool]:
             if not any(c.link_a in arm or c.link_b in arm for c in checker.contacts(out[t])):
                 continue
             trial = np.clip(out[t][None] + steps[:, None] * d[None], robot.lower, robot.upper)
-            free = np.flatnonzero(~checker.collides_batch(trial))
-            s[t] = steps[free[0]] if free.size else LIFT_MAX_RAD
+            free = checker.first_free(trial)          # the smallest lift that clears
+            s[t] = steps[free] if free >= 0 else LIFT_MAX_RAD
         # whole within FADE_FRAMES of a lifted frame, then a linear fade over as many again
         window = 2 * FADE_FRAMES + 1
         env = maximum_filter1d(s, window, mode="nearest")

@@ -220,19 +220,29 @@ def build(out_dir: str | Path, spec, robot, library, progress=print, only=None, 
 
     jobs = jobs or os.cpu_count() or 1
     checker = SelfCollisionChecker(robot)
-    phases_s = {}                  # wall seconds of each stage, for `rmdb db build`'s report
+    phases = {}          # per stage: wall seconds, and this process's CPU seconds (workers' not counted)
+    mark = [time.perf_counter(), time.process_time()]
+
+    def phase(name: str) -> None:
+        now = [time.perf_counter(), time.process_time()]
+        phases[name] = {"wall_s": round(now[0] - mark[0], 1), "cpu_s": round(now[1] - mark[1], 1)}
+        mark[:] = now
+
     search = None
     if any(only is None or n in only for n in spec.captured):
         search = capture_search(spec, index, jobs)
-    phases_s["captures_read_and_searched"] = time.perf_counter() - t0
+    phase("captures_read_and_searched")
+    timings = getattr(search[1], "timings_s", None) if search else None
+    if timings:              # of which the index (model fit and window histograms, serial)
+        phases["captures_read_and_searched"]["index_wall_s"] = round(timings["index"], 1)
     entries, prov, hashes, skipped, rejected = build_captured(robot, spec, library, progress, checker, only,
                                                               search=search, jobs=jobs)
-    phases_s["captured_gestures"] = time.perf_counter() - t0 - sum(phases_s.values())
+    phase("captured_gestures")
     if only is None:
         e, p = build_authored(robot, library, skip={x.name for x in entries}, progress=progress, checker=checker)
         entries += e
         prov.update(p)
-        phases_s["authored_gestures"] = time.perf_counter() - t0 - sum(phases_s.values())
+        phase("authored_gestures")
     entries, refused = checked_entries(entries, robot)
     for entry in entries:
         save_entry(out, entry)
@@ -265,4 +275,4 @@ def build(out_dir: str | Path, spec, robot, library, progress=print, only=None, 
                          if p.get("source") == "captures"},
             "skipped": len(skipped), "rejected_spans": len(rejected), "rejected_gestures": refused,
             "build_s": round(time.perf_counter() - t0, 1), "jobs": jobs,
-            "phases_s": {k: round(v, 1) for k, v in phases_s.items()}}
+            "phases": phases}

@@ -130,14 +130,23 @@ def load_capture_file(job: tuple, features: bool):
     return seq, label, tags, feat
 
 
+def _call(fn_args):
+    fn, args = fn_args
+    return fn(*args)
+
+
 def parallel_map(fn, items: list, jobs: int) -> list:
-    """fn over items in order, spread over `jobs` worker processes (joblib's loky, as the
-    persistent index's extraction); in this process with jobs <= 1."""
+    """fn over items in order, spread over `jobs` forked worker processes; in this process
+    with jobs <= 1. Forked, not spawned (joblib's loky): a fresh interpreter re-imports numpy,
+    scipy and numba and loads every compiled kernel from numba's cache again, which cost the
+    build 17 s of CPU over two workers; a forked worker starts with what this process loaded.
+    The workers run no parallel (OpenMP) kernel, so forking after the index's is safe."""
     if jobs <= 1 or len(items) <= 1:
         return [fn(*it) for it in items]
-    from joblib import Parallel, delayed
+    import multiprocessing
 
-    return Parallel(n_jobs=jobs, backend="loky")(delayed(fn)(*it) for it in items)
+    with multiprocessing.get_context("fork").Pool(min(jobs, len(items))) as pool:
+        return pool.map(_call, [(fn, it) for it in items], chunksize=max(1, len(items) // (4 * jobs)))
 
 
 def load_captures(spec, features: bool = False, jobs: int = 1) -> tuple[Captures, list | None]:

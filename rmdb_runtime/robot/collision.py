@@ -186,12 +186,12 @@ def poses_collide(qs, parent, origin, axis, channel, link_frame, link_a, link_b,
 
 
 @numba.njit(cache=True, nogil=True)
-def first_colliding_pose(qs, parent, origin, axis, channel, link_frame, link_a, link_b, radii, pairs):
-    """(N, 42) poses -> the index of the first self-colliding one, -1 when none: a trajectory's
-    check stops at its first contact."""
+def first_pose_that(colliding, qs, parent, origin, axis, channel, link_frame, link_a, link_b, radii, pairs):
+    """(N, 42) poses -> the index of the first one that self-collides (`colliding`) or is free
+    (not `colliding`), -1 when none: the check stops there."""
     for p in range(qs.shape[0]):
         seg = fk_segments(qs[p], parent, origin, axis, channel, link_frame, link_a, link_b)
-        if first_collision(seg, radii, pairs) >= 0:
+        if (first_collision(seg, radii, pairs) >= 0) == colliding:
             return p
     return -1
 
@@ -246,6 +246,7 @@ class SelfCollisionChecker:
         self.collides(self.robot.neutral)
         self.collides_batch(self.robot.neutral[None])
         self.first_colliding(self.robot.neutral[None])
+        self.first_free(self.robot.neutral[None])
         self.contacts(self.robot.neutral)
 
     def collides(self, q: np.ndarray) -> bool:
@@ -259,7 +260,12 @@ class SelfCollisionChecker:
     def first_colliding(self, q: np.ndarray) -> int:
         """(N, 42) -> the first self-colliding pose's index, -1 when none."""
         q = np.ascontiguousarray(np.atleast_2d(q), dtype=float)
-        return int(first_colliding_pose(q, *self._model, self.radii, self.pairs))
+        return int(first_pose_that(True, q, *self._model, self.radii, self.pairs))
+
+    def first_free(self, q: np.ndarray) -> int:
+        """(N, 42) -> the first collision-free pose's index, -1 when none."""
+        q = np.ascontiguousarray(np.atleast_2d(q), dtype=float)
+        return int(first_pose_that(False, q, *self._model, self.radii, self.pairs))
 
     def segments(self, q: np.ndarray) -> np.ndarray:
         """Capsule end points (L, 2, 3) of one pose by the numba FK."""
