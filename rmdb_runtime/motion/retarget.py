@@ -8,8 +8,12 @@ length normalised):
   torso  pelvis->neck direction        (torso_pitch, torso_roll)
   head   neck->head direction          (neck_pitch, neck_roll)
   arms   shoulder->elbow, elbow->wrist (shoulder pitch/roll/yaw, elbow) per side
-Solutions stay inside the joint limits; frames are solved from neutral, smoothed over time,
-and refined from the smoothed result, so the trajectory is continuous. The residual (metres
+Solutions stay inside the joint limits. The first pass is branch-continuous: each frame is
+solved from the previous frame's solution, and afresh from neutral, and the fresh solution is
+taken only when it fits BRANCH_SWITCH_M closer (with the hand overhead the shoulder has two
+equally good solutions, and solving every frame afresh flipped between them: a wave's shoulder
+jumped ~2.8 rad between frames). The result is smoothed over time and refined from the
+smoothed poses, so the trajectory is continuous. The residual (metres
 at the elbows and wrists after normalisation) rejects captures the robot cannot follow.
 """
 
