@@ -202,10 +202,13 @@ def checked_entries(entries: list[GestureEntry], robot) -> tuple[list[GestureEnt
     return good, refused
 
 
-def build(out_dir: str | Path, spec, robot, library, progress=print, only=None, index=None) -> dict:
+def build(out_dir: str | Path, spec, robot, library, progress=print, only=None, index=None,
+          jobs: int | None = None) -> dict:
     """The whole database from a BuildSpec (`build_spec.py`); files written atomically. With
     `only` (gesture names), just those captured gestures are (re)built and their provenance
-    replaced; the rest of the directory is kept (`rmdb db add-gesture`)."""
+    replaced; the rest of the directory is kept (`rmdb db add-gesture`). The captures are read
+    and the captured gestures retargeted over `jobs` processes (default: every core)."""
+    import os
     import time
 
     import yaml
@@ -215,14 +218,31 @@ def build(out_dir: str | Path, spec, robot, library, progress=print, only=None, 
     out.mkdir(parents=True, exist_ok=True)
     from ..robot.collision import SelfCollisionChecker
 
+    jobs = jobs or os.cpu_count() or 1
     checker = SelfCollisionChecker(robot)
-    search = capture_search(spec, index) if index is not None else None
+    phases = {}          # per stage: wall seconds, and this process's CPU seconds (workers' not counted)
+    mark = [time.perf_counter(), time.process_time()]
+
+    def phase(name: str) -> None:
+        now = [time.perf_counter(), time.process_time()]
+        phases[name] = {"wall_s": round(now[0] - mark[0], 1), "cpu_s": round(now[1] - mark[1], 1)}
+        mark[:] = now
+
+    search = None
+    if any(only is None or n in only for n in spec.captured):
+        search = capture_search(spec, index, jobs)
+    phase("captures_read_and_searched")
+    timings = getattr(search[1], "timings_s", None) if search else None
+    if timings:              # of which the index (model fit and window histograms, serial)
+        phases["captures_read_and_searched"]["index_wall_s"] = round(timings["index"], 1)
     entries, prov, hashes, skipped, rejected = build_captured(robot, spec, library, progress, checker, only,
-                                                              search=search)
+                                                              search=search, jobs=jobs)
+    phase("captured_gestures")
     if only is None:
         e, p = build_authored(robot, library, skip={x.name for x in entries}, progress=progress, checker=checker)
         entries += e
         prov.update(p)
+        phase("authored_gestures")
     entries, refused = checked_entries(entries, robot)
     for entry in entries:
         save_entry(out, entry)
@@ -254,4 +274,5 @@ def build(out_dir: str | Path, spec, robot, library, progress=print, only=None, 
             "captured": {n: {k: v for k, v in p.items() if k not in ("data",)} for n, p in prov.items()
                          if p.get("source") == "captures"},
             "skipped": len(skipped), "rejected_spans": len(rejected), "rejected_gestures": refused,
-            "build_s": round(time.perf_counter() - t0, 1)}
+            "build_s": round(time.perf_counter() - t0, 1), "jobs": jobs,
+            "phases": phases}
