@@ -14,14 +14,18 @@ Measures per clip set and per voice condition:
                     has a keyword some rule listens for (no function word) that the spoken
                     sentence does not contain
   latency           end of speech (the endpointer's mark) to scored keywords, as on a live
-                    stream fed in 0.1 s blocks: the stream time still fed after the mark plus
-                    the wall time of decoding and scoring
+                    stream fed in 0.1 s blocks in real time: a block is handled when it has
+                    arrived and the recogniser is done with the ones before (so a decode that
+                    outlasts a block, speculative ones included, delays what follows), plus the
+                    wall time of scoring
 
   false rules       share of those sentences a shipped rule answers (not the fallback)
 
 `--tune` chooses the keyword confidence threshold by cross-validation: for each voice fold,
 the threshold that does best on the other folds (recall - 2 x false rules) is scored on it.
-The language model's bias (`--phrase-weight`, `--general-share`) is set per run.
+With `--grid`, each grid entry (decoding settings: whisper's prompt and window, the VAD
+window, speculation) decodes every clip too, and the cross-validation chooses among the
+entries as well. The language model's bias (`--phrase-weight`, `--general-share`) is set per run.
 """
 
 from __future__ import annotations
@@ -32,7 +36,7 @@ import subprocess
 import tempfile
 import time
 import wave
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -42,7 +46,8 @@ from ..interaction.keywords import extract_keywords, load_stop_words, normalize
 from ..interaction.rules import RuleSet
 from ..interaction.vocabulary import build_vocabulary
 from ..sensors.language_model import BiasSettings
-from ..sensors.speech import SAMPLE_RATE_HZ, make_recognizer, read_pcm, word_error_rate
+from ..sensors.speech import SAMPLE_RATE_HZ, EndpointConfig, make_recognizer, read_pcm, word_error_rate
+from ..sensors.whisper_recognizer import WhisperSettings
 
 SETS = Path(__file__).resolve().parent / "speech_sets"
 SHARED_INDEX = SETS / "shared.index"
@@ -181,11 +186,13 @@ def synthesize_clips(out: Path, conditions=CONDITIONS, sentences: Path = ESPEAK_
 # ---- measuring ------------------------------------------------------------------------------
 def stream_clip(rec, pcm: bytes) -> tuple[list, list[float]]:
     """Utterances of `pcm` fed in BLOCK_S blocks, and per utterance the latency a live
-    stream would see: stream time fed after its end mark + the wall time to decode it."""
+    stream would see: a block is handled once it has arrived (stream time) and the
+    recogniser has finished the blocks before; its utterances are out when it is done."""
     step = int(BLOCK_S * SAMPLE_RATE_HZ) * 2
     rec.reset()
     utts, lat = [], []
     fed_s = 0.0
+    free_s = 0.0      # stream time at which the recogniser is done with what it was given
     for k in range(0, len(pcm) + step, step):
         block = pcm[k:k + step]
         t0 = time.perf_counter()
@@ -194,10 +201,10 @@ def stream_clip(rec, pcm: bytes) -> tuple[list, list[float]]:
             got = rec.accept(block)
         else:
             got = rec.finish()
-        wall = time.perf_counter() - t0
+        free_s = max(free_s, fed_s) + time.perf_counter() - t0
         for u in got:
             utts.append(u)
-            lat.append(max(0.0, fed_s - u.end_s) + wall)
+            lat.append(max(0.0, free_s - u.end_s))
     return utts, lat
 
 
@@ -269,27 +276,69 @@ def by_condition(rows: list[dict]) -> dict:
             for name in sorted({r["condition"] for r in rows})}
 
 
-def make_bench_recognizer(backend: str, vosk_model, bias: BiasSettings, vocabulary):
-    rec = make_recognizer(backend, vosk_model, bias=bias)
+@dataclass(frozen=True)
+class Decoding:
+    """Everything that changes what the recogniser hears: one grid entry of `--tune --grid`."""
+
+    backend: str = "pocketsphinx"
+    vosk_model: str | None = None
+    bias: BiasSettings = BiasSettings()
+    endpoint: EndpointConfig = EndpointConfig()
+    whisper: WhisperSettings = WhisperSettings()
+
+    def label(self) -> str:
+        e, w = self.endpoint, self.whisper
+        out = f"{self.backend} vad={e.window_s}/{e.ratio} speculate={e.speculate_s}"
+        if self.backend == "whisper":
+            out += f" prompt={w.prompt} window={w.window_min_frames}:{w.window_pad_frames} beam={w.beam_size}"
+        return out
+
+
+GRID_KEYS = {"prompt": ("whisper", "prompt", str), "beam": ("whisper", "beam_size", int),
+             "window_min": ("whisper", "window_min_frames", int), "window_pad": ("whisper", "window_pad_frames", int),
+             "speech_prob": ("whisper", "min_speech_prob", float),
+             "vad_window": ("endpoint", "window_s", float), "vad_ratio": ("endpoint", "ratio", float),
+             "speculate": ("endpoint", "speculate_s", float)}
+
+
+def grid_entry(spec: str, base: Decoding) -> Decoding:
+    """`base` with a grid entry's `key=value,...` (GRID_KEYS) applied."""
+    parts: dict[str, dict] = {"whisper": {}, "endpoint": {}}
+    for item in filter(None, (x.strip() for x in spec.split(","))):
+        key, _, value = item.partition("=")
+        if key not in GRID_KEYS or not value:
+            raise RmdbError(f"bench speech --grid {spec!r}: {item!r} is not key=value with a key of "
+                            f"{', '.join(GRID_KEYS)}")
+        part, attr, kind = GRID_KEYS[key]
+        try:
+            parts[part][attr] = kind(value)
+        except ValueError:
+            raise RmdbError(f"bench speech --grid {spec!r}: {key} needs a {kind.__name__}, got {value!r}") from None
+    return replace(base, whisper=replace(base.whisper, **parts["whisper"]),
+                   endpoint=replace(base.endpoint, **parts["endpoint"]))
+
+
+def make_bench_recognizer(d: Decoding, vocabulary):
+    rec = make_recognizer(d.backend, d.vosk_model, d.endpoint, bias=d.bias, whisper=d.whisper)
     if vocabulary is not None:
         rec.set_vocabulary(vocabulary)
     return rec
 
 
 def _decode_condition(args) -> list[dict]:
-    clips, backend, vosk_model, bias, vocabulary = args
-    return decode_clips(clips, make_bench_recognizer(backend, vosk_model, bias, vocabulary))
+    clips, decoding, vocabulary = args
+    return decode_clips(clips, make_bench_recognizer(decoding, vocabulary))
 
 
-def decode_parallel(clips: list[Clip], backend, vosk_model, bias, vocabulary, jobs: int) -> list[dict]:
+def decode_parallel(clips: list[Clip], decoding: Decoding, vocabulary, jobs: int) -> list[dict]:
     """decode_clips with one recogniser per worker process, clips split by condition."""
     if jobs <= 1:
-        return decode_clips(clips, make_bench_recognizer(backend, vosk_model, bias, vocabulary))
+        return decode_clips(clips, make_bench_recognizer(decoding, vocabulary))
     from concurrent.futures import ProcessPoolExecutor
 
     groups = [[c for c in clips if c.condition == name] for name in dict.fromkeys(c.condition for c in clips)]
     with ProcessPoolExecutor(jobs) as pool:
-        parts = pool.map(_decode_condition, [(g, backend, vosk_model, bias, vocabulary) for g in groups])
+        parts = pool.map(_decode_condition, [(g, decoding, vocabulary) for g in groups])
         return [r for part in parts for r in part]
 
 
@@ -321,21 +370,23 @@ def objective(s: dict) -> float:
     return (s["keyword_recall"] or 0.0) - FALSE_RULE_COST * (s["false_rule_rate"] or 0.0)
 
 
-def cross_validate(rows: list[dict], vocabulary, rules, agreements=(NEVER_KEEP,)) -> list[dict]:
-    """Leave one voice fold out: the (phrase agreement, minimum confidence) best on the
-    other folds, scored on it (per condition too). The shared real clips (fold -1) are
-    never tuned on: they are scored with the setting best on all the voice folds."""
-    grid = [(a, m) for a in agreements for m in CONFIDENCE_GRID]
-    scored = {(a, m): score_rows(with_agreement(rows, a), vocabulary, rules, m) for a, m in grid}
+def cross_validate(decoded: dict[str, list[dict]], vocabulary, rules, agreements=(NEVER_KEEP,)) -> list[dict]:
+    """Leave one voice fold out: the (decoding, phrase agreement, minimum confidence) best
+    on the other folds, scored on it (per condition too). `decoded`: the rows of each
+    decoding (grid entry) by label. The shared real clips (fold -1) are never tuned on:
+    they are scored with the setting best on all the voice folds."""
+    grid = [(d, a, m) for d in decoded for a in agreements for m in CONFIDENCE_GRID]
+    scored = {(d, a, m): score_rows(with_agreement(decoded[d], a), vocabulary, rules, m) for d, a, m in grid}
     out = []
-    for f in sorted({r["fold"] for r in rows}):
+    for f in sorted({r["fold"] for rows in decoded.values() for r in rows}):
         def train(key, f=f):
             return objective(summarize([r for r in scored[key] if r["fold"] not in (f, -1)]))
         best = max(grid, key=train)
         held = [r for r in scored[best] if r["fold"] == f]
         out.append({"held_out_fold": f, "conditions": sorted({r["condition"] for r in held}),
-                    "min_agreement": None if best[0] == NEVER_KEEP else best[0], "min_confidence": best[1],
-                    **summarize(held), "per_condition": by_condition(held)})
+                    "tuned_on_folds": sorted({r["fold"] for r in scored[best]} - {f, -1}),
+                    "decoding": best[0], "min_agreement": None if best[1] == NEVER_KEEP else best[1],
+                    "min_confidence": best[2], **summarize(held), "per_condition": by_condition(held)})
     return out
 
 
@@ -344,8 +395,10 @@ def run(data: str | None = None, backend: str = "pocketsphinx", vosk_model: str 
         rules_dir: str | Path = RULES_DIR, phrase_weight: float = BiasSettings.phrase_weight,
         general_share: float = BiasSettings.general_share, min_confidence: float = 0.0,
         live_dir: str | None = None, phrase_grammar: bool = False, min_agreement: float = 0.5,
-        jobs: int = 1) -> dict:
-    """The report (module docstring). `general`: the shipped general model, no vocabulary."""
+        jobs: int = 1, endpoint: EndpointConfig = EndpointConfig(), whisper: WhisperSettings = WhisperSettings(),
+        grid: tuple[str, ...] = ()) -> dict:
+    """The report (module docstring). `general`: the shipped general model, no vocabulary;
+    `grid`: more decodings for --tune to choose among (grid_entry specs)."""
     clips: list[Clip] = []
     if data:
         root = Path(data)
@@ -370,20 +423,28 @@ def run(data: str | None = None, backend: str = "pocketsphinx", vosk_model: str 
     # the phrase reading is recorded, never kept, while decoding; each agreement threshold is
     # then applied afterwards (with_agreement), so one decoding pass serves the whole grid
     bias = BiasSettings(phrase_weight, general_share, phrase_grammar=phrase_grammar, min_agreement=NEVER_KEEP)
-    rows = decode_parallel(clips, backend, vosk_model, bias, None if general else vocabulary, jobs)
+    base = Decoding(backend, vosk_model, bias, endpoint, whisper)
+    decodings = {d.label(): d for d in [base] + [grid_entry(spec, base) for spec in grid]}
+    decoded = {label: decode_parallel(clips, d, None if general else vocabulary, jobs)
+               for label, d in decodings.items()}
+    rows = decoded[base.label()]
     scored = score_rows(with_agreement(rows, min_agreement), vocabulary, rules, min_confidence)
     report.update(summarize(scored))
-    report["settings"] = dict(asdict(bias), min_confidence=min_confidence,
+    report["settings"] = dict(asdict(bias), min_confidence=min_confidence, decoding=base.label(),
+                              endpoint=asdict(endpoint), whisper=asdict(whisper) if backend == "whisper" else None,
                               min_agreement=min_agreement if phrase_grammar else None)
     report["per_condition"] = by_condition(scored)
+    if len(decoded) > 1:
+        report["grid"] = {label: summarize(score_rows(r, vocabulary, rules, min_confidence))
+                          for label, r in decoded.items()}
     if tune:
-        report["cross_validation"] = cross_validate(rows, vocabulary, rules,
+        report["cross_validation"] = cross_validate(decoded, vocabulary, rules,
                                                     AGREEMENT_GRID if phrase_grammar else (NEVER_KEEP,))
         if phrase_grammar:   # the same decoding pass without the phrase reading: the baseline
-            report["cross_validation_model_only"] = cross_validate(rows, vocabulary, rules)
+            report["cross_validation_model_only"] = cross_validate(decoded, vocabulary, rules)
     if live_dir:
         first = [c for c in clips if c.condition == CONDITIONS[0].name] or clips
-        report["live"] = live(first, Path(live_dir))
+        report["live"] = live(first, Path(live_dir), base)
     report["clips_detail"] = [{k: r[k] for k in ("condition", "id", "hypothesis", "expected", "found", "false", "rule")}
                               | {"readings": r["readings"]}
                               for r in scored]
@@ -411,7 +472,7 @@ def live_recording(clips: list[Clip], out: Path) -> Path:
     return out
 
 
-def live(clips: list[Clip], workdir: Path) -> dict:
+def live(clips: list[Clip], workdir: Path, decoding: Decoding = Decoding()) -> dict:
     """The daemon (real clock, mock driver) listening to a recording through its file
     microphone: end of speech to scored keywords as the daemon measures it (listener
     status), and the executor's tick lateness meanwhile."""
@@ -421,8 +482,13 @@ def live(clips: list[Clip], workdir: Path) -> dict:
 
     workdir.mkdir(parents=True, exist_ok=True)
     wav = live_recording(clips, workdir / "live.wav")
-    cfg = config_copy(workdir, {"speech.backend": "pocketsphinx", "speech.device": f"file:{wav}",
-                                "rules.idle_s": 1e6})
+    e, w = decoding.endpoint, decoding.whisper
+    cfg = config_copy(workdir, {"speech.backend": decoding.backend, "speech.device": f"file:{wav}",
+                                "speech.vad_window_s": e.window_s, "speech.vad_ratio": e.ratio,
+                                "speech.speculate_s": e.speculate_s, "speech.whisper_prompt": w.prompt,
+                                "speech.whisper_window_min_frames": w.window_min_frames,
+                                "speech.whisper_window_pad_frames": w.window_pad_frames,
+                                "speech.whisper_beam_size": w.beam_size, "rules.idle_s": 1e6})
 
     audio_s = len(read_pcm(wav)) / (2 * SAMPLE_RATE_HZ)
 

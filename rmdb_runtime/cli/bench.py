@@ -49,10 +49,16 @@ def _camera(args) -> dict:
 
 def _speech(args) -> dict:
     from ..bench.speech_bench import run
+    from ..sensors.speech import EndpointConfig
+    from ..sensors.whisper_recognizer import WhisperSettings
     return run(args.data or None, args.backend, args.vosk_model, args.espeak, general=args.general,
                tune=args.tune, phrase_weight=args.phrase_weight, general_share=args.general_share,
                min_confidence=args.min_confidence, live_dir=args.live,
-               phrase_grammar=args.phrase_grammar, min_agreement=args.min_agreement, jobs=args.jobs)
+               phrase_grammar=args.phrase_grammar, min_agreement=args.min_agreement, jobs=args.jobs,
+               endpoint=EndpointConfig(args.vad_window_s, args.vad_ratio, args.vad_mode, args.speculate_s),
+               whisper=WhisperSettings(args.whisper_model, args.whisper_prompt, args.whisper_window_min,
+                                       args.whisper_window_pad, args.whisper_beam),
+               grid=tuple(args.grid or ()))
 
 
 def _rules(args) -> dict:
@@ -140,7 +146,21 @@ def register(sub, common) -> None:
                     help="clips with an index.txt of id|text|keyword (default: ../shared/data/speech, "
                          "with the shipped index); '' for none")
     bs.add_argument("--espeak", metavar="DIR", help="also espeak-ng clips in several voices, made in DIR")
-    bs.add_argument("--backend", default="pocketsphinx", choices=["vosk", "pocketsphinx"])
+    bs.add_argument("--backend", default="whisper", choices=["whisper", "vosk", "pocketsphinx"])
+    bs.add_argument("--whisper-model", help="a CTranslate2 Whisper model directory (default: the bundled tiny.en)")
+    bs.add_argument("--whisper-prompt", default="names", choices=["none", "names", "keywords", "phrases"],
+                    help="what of the rules' vocabulary biases Whisper (speech.whisper_prompt)")
+    bs.add_argument("--whisper-window-min", type=int, default=1000, help="speech.whisper_window_min_frames")
+    bs.add_argument("--whisper-window-pad", type=int, default=200, help="speech.whisper_window_pad_frames")
+    bs.add_argument("--whisper-beam", type=int, default=1, help="speech.whisper_beam_size")
+    bs.add_argument("--vad-window-s", type=float, default=0.3, help="speech.vad_window_s")
+    bs.add_argument("--vad-ratio", type=float, default=0.9, help="speech.vad_ratio")
+    bs.add_argument("--vad-mode", type=int, default=1, help="speech.vad_mode")
+    bs.add_argument("--speculate-s", type=float, default=0.0, help="speech.speculate_s (whisper)")
+    bs.add_argument("--grid", nargs="+", metavar="KEY=VALUE,...",
+                    help="more decodings for --tune to choose among, e.g. prompt=none window_pad=0 "
+                         "'vad_window=0.2,speculate=0.09' (keys: prompt, beam, window_min, window_pad, "
+                         "speech_prob, vad_window, vad_ratio, speculate)")
     bs.add_argument("--vosk-model", help="a Vosk model directory (backend vosk)")
     bs.add_argument("--general", action="store_true", help="the general model, without the rules' vocabulary")
     bs.add_argument("--tune", action="store_true",

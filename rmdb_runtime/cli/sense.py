@@ -11,15 +11,16 @@ from .output import add_json_option, emit_json
 
 
 def sense_speech(path: str, backend: str, vosk_model: str | None = None, language: str = "en",
-                 names=None, vocabulary=None) -> dict:
+                 names=None, vocabulary=None, whisper=None) -> dict:
     """Words, confidences and keywords of one WAV/RAW file, with the decoding speed;
     `vocabulary`: what the rules listen for (interaction/vocabulary.py), or the general model."""
     from ..interaction.keywords import extract_keywords
     from ..sensors.speech import SAMPLE_RATE_HZ, make_recognizer, read_pcm, recognize_pcm
 
     if backend == "text":
-        raise RmdbError("--backend text recognises no audio; use pocketsphinx or vosk")
-    rec = make_recognizer(backend, vosk_model, streaming=False)   # a file: decode each utterance whole
+        raise RmdbError("--backend text recognises no audio; use whisper, pocketsphinx or vosk")
+    # a file: decode each utterance whole
+    rec = make_recognizer(backend, vosk_model, streaming=False, whisper=whisper)
     if vocabulary is not None:
         rec.set_vocabulary(vocabulary)
         names = set(names or ()) | vocabulary.names
@@ -74,7 +75,8 @@ def cmd_speech(args) -> int:
 
         vocabulary = build_vocabulary(RuleSet(cfg.rules.directory).rules(), cfg.rules.locations, cfg.speech.names)
     result = sense_speech(args.file, args.backend or cfg.speech.backend_for_files,
-                          cfg.speech.vosk_model, cfg.rules.language, cfg.speech.names, vocabulary)
+                          cfg.speech.vosk_model, cfg.rules.language, cfg.speech.names, vocabulary,
+                          cfg.speech.whisper_settings())
     if args.json:
         emit_json(result, args.json)
         return 0
@@ -104,7 +106,8 @@ def register(sub, common) -> None:
     ss = sesub.add_parser("speech", help="recognise a WAV/RAW file: words, confidences, keywords",
                           parents=[common])
     ss.add_argument("file")
-    ss.add_argument("--backend", choices=["vosk", "pocketsphinx"], help="default: speech.backend")
+    ss.add_argument("--backend", choices=["whisper", "vosk", "pocketsphinx"],
+                    help="default: speech.backend (whisper when it is text)")
     ss.add_argument("--general", action="store_true",
                     help="the general language model, not the rules' vocabulary (speech.rules_vocabulary)")
     add_json_option(ss)

@@ -295,9 +295,9 @@ class Runtime:
         # in a process of its own: the decoder holds the GIL while it decodes
         recognizer = await self.clock.run_blocking(
             ProcessRecognizer, sc.backend, sc.vosk_model,
-            EndpointConfig(sc.vad_window_s, sc.vad_ratio, sc.vad_mode),
+            EndpointConfig(sc.vad_window_s, sc.vad_ratio, sc.vad_mode, sc.speculate_s),
             BiasSettings(sc.phrase_weight, sc.general_share, phrase_grammar=sc.phrase_grammar,
-                         min_agreement=sc.min_agreement), sc.streaming)
+                         min_agreement=sc.min_agreement), sc.streaming, sc.whisper_settings())
         # the robot's voice reaches the microphone only when it plays through a loudspeaker
         tc = self.config.tts
         audible = tc.backend == "espeak" and tc.output == "sounddevice"

@@ -13,9 +13,9 @@ from .speech import SpeechError, make_recognizer
 START_TIMEOUT_S = 120.0     # loading a model (and building a vocabulary) on a loaded machine
 
 
-def _serve(conn, backend: str, vosk_model, endpoint, bias, streaming: bool) -> None:
+def _serve(conn, backend: str, vosk_model, endpoint, bias, streaming: bool, whisper) -> None:
     try:
-        rec = make_recognizer(backend, vosk_model, endpoint, bias, streaming)
+        rec = make_recognizer(backend, vosk_model, endpoint, bias, streaming, whisper)
     except Exception as exc:  # noqa: BLE001 - reported to the parent
         conn.send(("error", f"{type(exc).__name__}: {exc}"))
         return
@@ -37,13 +37,15 @@ def _serve(conn, backend: str, vosk_model, endpoint, bias, streaming: bool) -> N
 class ProcessRecognizer:
     """speech.Recognizer's interface, served by a child process."""
 
-    def __init__(self, backend: str, vosk_model=None, endpoint=None, bias=None, streaming: bool = False):
+    def __init__(self, backend: str, vosk_model=None, endpoint=None, bias=None, streaming: bool = False,
+                 whisper=None):
         from .speech import EndpointConfig
 
         ctx = mp.get_context("spawn")   # no fork of a process with threads and an event loop
         self._conn, child = ctx.Pipe()
         self._proc = ctx.Process(target=_serve, name=f"rmdb-recogniser-{backend}",
-                                 args=(child, backend, vosk_model, endpoint or EndpointConfig(), bias, streaming),
+                                 args=(child, backend, vosk_model, endpoint or EndpointConfig(), bias, streaming,
+                                       whisper),
                                  daemon=True)
         self._proc.start()
         child.close()

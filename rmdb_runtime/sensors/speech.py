@@ -25,7 +25,7 @@ import numpy as np
 from ..errors import RmdbError
 
 SAMPLE_RATE_HZ = 16000
-BACKENDS = ("vosk", "pocketsphinx", "text")
+BACKENDS = ("whisper", "vosk", "pocketsphinx", "text")
 VOSK_MODELS_URL = "https://alphacephei.com/vosk/models"
 
 
@@ -64,19 +64,25 @@ class Utterance:
                            "start_s": round(w.start_s, 3), "end_s": round(w.end_s, 3)} for w in self.words]}
 
 
-@dataclass
+@dataclass(frozen=True)
 class EndpointConfig:
     window_s: float = 0.3         # VAD decision window
     ratio: float = 0.9            # share of the window that must agree to switch
     vad_mode: int = 1             # 0 (lenient) .. 3 (aggressive)
+    speculate_s: float = 0.0      # this much silence inside an utterance starts a speculative decode (0: off)
 
 
 class Segmenter:
     """Feeds PCM bytes through the endpointer; yields (start_s, end_s, pcm) per utterance.
     A `sink` (begin(start_s), audio(pcm)) sees each utterance's audio as it arrives, so a
-    streaming recogniser has decoded all but the last block when the utterance ends."""
+    streaming recogniser has decoded all but the last block when the utterance ends.
 
-    def __init__(self, cfg: EndpointConfig = EndpointConfig(), sink=None):
+    A `speculator` (speculate(pcm)) is handed the utterance so far as soon as `speculate_s`
+    of silence follows speech, while the endpointer still waits out its window: the decode
+    runs during that wait. `speculation_holds` stays true while no speech frame came after
+    it, so the recogniser can answer the utterance's end with the speculative result."""
+
+    def __init__(self, cfg: EndpointConfig = EndpointConfig(), sink=None, speculator=None):
         from ..extras import require
 
         ps = require("pocketsphinx", "the speech endpointer")
@@ -89,6 +95,33 @@ class Segmenter:
         self._start_s = 0.0
         self._t_s = 0.0
         self.sink = sink
+        self.speculator = speculator if cfg.speculate_s > 0 else None
+        if self.speculator is not None:
+            self._vad = ps.Vad(mode=cfg.vad_mode, sample_rate=SAMPLE_RATE_HZ, frame_length=self._ep.frame_length)
+            self._speculate_frames = max(1, round(cfg.speculate_s / self._ep.frame_length))
+            # the raw audio since before the endpointer's speech start (it marks the start
+            # up to one window late): its window plus a margin of pre-roll
+            self._preroll_bytes = 2 * int(SAMPLE_RATE_HZ * (cfg.window_s + 0.2))
+        self._raw = bytearray()
+        self._raw_t0 = 0.0
+        self._silent_frames = 0
+        self.speculation_holds = False
+
+    def _watch(self, frame: bytes) -> None:
+        """Speculation: raw audio kept, silence after speech counted frame by frame."""
+        self._raw += frame
+        if not self._ep.in_speech and len(self._raw) > self._preroll_bytes:
+            cut = len(self._raw) - self._preroll_bytes
+            del self._raw[:cut]
+            self._raw_t0 += cut / (2 * SAMPLE_RATE_HZ)
+        if self._vad.is_speech(frame):
+            self._silent_frames = 0
+            return
+        self._silent_frames += 1
+        if self._ep.in_speech and self._silent_frames == self._speculate_frames:
+            k = 2 * max(0, int((self._start_s - self._raw_t0) * SAMPLE_RATE_HZ))
+            self.speculator.speculate(bytes(self._raw[k:len(self._raw) - len(frame) * self._silent_frames]))
+            self.speculation_holds = True
 
     def feed(self, pcm: bytes) -> list[tuple[float, float, bytes]]:
         out = []
@@ -109,11 +142,14 @@ class Segmenter:
             if not was:
                 self._start_s = self._ep.speech_start
                 self._speech = bytearray()
+                self.speculation_holds = False
                 if self.sink is not None:
                     self.sink.begin(self._start_s)
             self._speech += speech
             if self.sink is not None:
                 self.sink.audio(speech)
+        if self.speculator is not None:
+            self._watch(frame)
         if was and not self._ep.in_speech:
             yield self._start_s, self._ep.speech_end, bytes(self._speech)
             self._speech = bytearray()
@@ -133,16 +169,20 @@ class Recognizer:
     name = "base"
 
     streaming = False   # True: begin()/audio() decode while the utterance is spoken
+    speculates = False  # True: speculate() decodes at the first silence (EndpointConfig.speculate_s)
 
     def __init__(self, endpoint: EndpointConfig = EndpointConfig()):
         self.endpoint = endpoint
         self.in_utterance = False
-        self.segmenter = Segmenter(endpoint, self if self.streaming else None)
+        self.segmenter = self._segmenter()
+
+    def _segmenter(self) -> Segmenter:
+        return Segmenter(self.endpoint, self if self.streaming else None, self if self.speculates else None)
 
     def reset(self) -> None:
         """A new stream: stream time starts again at zero."""
         self.abandon()
-        self.segmenter = Segmenter(self.endpoint, self if self.streaming else None)
+        self.segmenter = self._segmenter()
 
     def begin(self, start_s: float) -> None:
         """An utterance starts (streaming recognisers)."""
@@ -366,10 +406,14 @@ def vosk_grammar(vocabulary) -> str:
 
 def make_recognizer(backend: str, vosk_model: str | None = None,
                     endpoint: EndpointConfig = EndpointConfig(), bias=None,
-                    streaming: bool = False) -> Recognizer | None:
+                    streaming: bool = False, whisper=None) -> Recognizer | None:
     """The named backend; None for `text` (utterances arrive as text, no audio). `bias`:
     language_model.BiasSettings for pocketsphinx's vocabulary model; `streaming`: decode
-    pocketsphinx's audio while it is spoken."""
+    pocketsphinx's audio while it is spoken; `whisper`: whisper_recognizer.WhisperSettings."""
+    if backend == "whisper":
+        from .whisper_recognizer import WhisperRecognizer
+
+        return WhisperRecognizer(endpoint, whisper)
     if backend == "pocketsphinx":
         return PocketsphinxRecognizer(endpoint, bias, streaming)
     if backend == "vosk":
