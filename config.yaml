@@ -96,12 +96,21 @@ rules:                        # episode rules (thesis 5.3.2, appendix C)
     elevator: [-1.0, 1.0, 2.0]
 
 speech:                       # speech recognition (thesis 5.3.5)
-  backend: text               # text (utterances via `rmdb hear`) | pocketsphinx | vosk
+  backend: text               # text (utterances via `rmdb hear`) | whisper (the one to use with a
+                              # microphone: README "Talking to it") | pocketsphinx | vosk
   vosk_model: null            # a Vosk model directory (https://alphacephei.com/vosk/models)
+  whisper_model: null         # a CTranslate2 Whisper model directory; null: the bundled tiny.en
+  whisper_prompt: names       # none | names | keywords | phrases: what of the rules biases Whisper
+  whisper_window_min_frames: 1000   # the encoder's window: at least this many 10 ms frames ...
+  whisper_window_pad_frames: 200    # ... and the utterance plus this many (0: Whisper's 30 s)
+  whisper_beam_size: 1        # 1: greedy
+  whisper_threads: 2
+  whisper_min_speech_prob: 0.4  # a window Whisper finds less likely speech gives no words
   device: null                # sounddevice input device; null: the system default
   vad_window_s: 0.3           # end-of-utterance detection window
   vad_ratio: 0.9
   vad_mode: 1                 # 0 lenient .. 3 aggressive
+  speculate_s: 0.09           # whisper: this much silence starts a decode while the endpointer waits
   names: []                   # names scored 100 (Table 5.1) and listened for; names visitors tell
                               # the robot are added from the KV store (names.<name>)
   rules_vocabulary: true      # the recogniser listens for the rules' words, phrases and names

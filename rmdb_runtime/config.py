@@ -163,7 +163,7 @@ class SpeechConfig:
     vad_window_s: float = setting(0.3, "end-of-utterance detection window", gt=0.0)
     vad_ratio: float = setting(0.9, "share of silent frames that ends an utterance", gt=0.0, lt=1.0)
     vad_mode: int = setting(1, "0 lenient .. 3 aggressive", min=0, max=3)
-    speculate_s: float = setting(0.0, "whisper: this much silence starts a decode while the endpointer "
+    speculate_s: float = setting(0.09, "whisper: this much silence starts a decode while the endpointer "
                                       "still waits (its result kept unless speech resumes); 0: off", min=0.0)
     names: tuple[str, ...] = setting((), "words scored as names", item="a name")
     rules_vocabulary: bool = setting(True, "the recogniser listens for the rules' words, phrases and names")
@@ -185,13 +185,6 @@ class SpeechConfig:
         """What `rmdb sense speech` uses when the daemon's backend hears no audio."""
         return "whisper" if self.backend == "text" else self.backend
 
-    def whisper_settings(self):
-        """The whisper backend's settings (sensors/whisper_recognizer.py)."""
-        from .sensors.whisper_recognizer import WhisperSettings
-
-        return WhisperSettings(str(self.whisper_model) if self.whisper_model else None, self.whisper_prompt,
-                               self.whisper_window_min_frames, self.whisper_window_pad_frames,
-                               self.whisper_beam_size, self.whisper_threads, self.whisper_min_speech_prob)
 
 
 @dataclass(frozen=True)

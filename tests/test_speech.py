@@ -11,8 +11,8 @@ import pytest
 from rmdb_runtime.config import load_config
 from rmdb_runtime.interaction.keywords import extract_keywords
 from rmdb_runtime.daemon.app import Runtime
-from rmdb_runtime.sensors.speech import (
-    SpeechError, VoskRecognizer, make_recognizer, read_pcm, recognize_pcm, word_error_rate)
+from rmdb_runtime.sensors.backends import make_recognizer
+from rmdb_runtime.sensors.speech import SpeechError, VoskRecognizer, read_pcm, recognize_pcm, word_error_rate
 
 from conftest import rmdb, write_config
 

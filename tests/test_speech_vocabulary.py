@@ -161,7 +161,7 @@ def _espeak_wav(path, text, voice="en-us"):
 def test_the_tts_gate_keeps_the_robots_own_voice_out_of_the_recogniser(tmp_path):
     pytest.importorskip("pocketsphinx")
     from rmdb_runtime.sensors.listener import SpeechListener
-    from rmdb_runtime.sensors.speech import make_recognizer
+    from rmdb_runtime.sensors.backends import make_recognizer
 
     wav = tmp_path / "own.wav"
     _espeak_wav(wav, "What is your name?")

@@ -46,7 +46,8 @@ from ..interaction.keywords import extract_keywords, load_stop_words, normalize
 from ..interaction.rules import RuleSet
 from ..interaction.vocabulary import build_vocabulary
 from ..sensors.language_model import BiasSettings
-from ..sensors.speech import SAMPLE_RATE_HZ, EndpointConfig, make_recognizer, read_pcm, word_error_rate
+from ..sensors.backends import make_recognizer
+from ..sensors.speech import SAMPLE_RATE_HZ, EndpointConfig, read_pcm, word_error_rate
 from ..sensors.whisper_recognizer import WhisperSettings
 
 SETS = Path(__file__).resolve().parent / "speech_sets"

@@ -156,7 +156,7 @@ def register(sub, common) -> None:
     bs.add_argument("--vad-window-s", type=float, default=0.3, help="speech.vad_window_s")
     bs.add_argument("--vad-ratio", type=float, default=0.9, help="speech.vad_ratio")
     bs.add_argument("--vad-mode", type=int, default=1, help="speech.vad_mode")
-    bs.add_argument("--speculate-s", type=float, default=0.0, help="speech.speculate_s (whisper)")
+    bs.add_argument("--speculate-s", type=float, default=0.09, help="speech.speculate_s (whisper)")
     bs.add_argument("--grid", nargs="+", metavar="KEY=VALUE,...",
                     help="more decodings for --tune to choose among, e.g. prompt=none window_pad=0 "
                          "'vad_window=0.2,speculate=0.09' (keys: prompt, beam, window_min, window_pad, "

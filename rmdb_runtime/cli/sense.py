@@ -15,7 +15,8 @@ def sense_speech(path: str, backend: str, vosk_model: str | None = None, languag
     """Words, confidences and keywords of one WAV/RAW file, with the decoding speed;
     `vocabulary`: what the rules listen for (interaction/vocabulary.py), or the general model."""
     from ..interaction.keywords import extract_keywords
-    from ..sensors.speech import SAMPLE_RATE_HZ, make_recognizer, read_pcm, recognize_pcm
+    from ..sensors.backends import make_recognizer
+    from ..sensors.speech import SAMPLE_RATE_HZ, read_pcm, recognize_pcm
 
     if backend == "text":
         raise RmdbError("--backend text recognises no audio; use whisper, pocketsphinx or vosk")
@@ -65,6 +66,8 @@ def sense_faces(source: str, camera_cfg) -> dict:
 
 
 def cmd_speech(args) -> int:
+    from ..sensors.backends import whisper_settings
+
     cfg = load_config(args)
     if not Path(args.file).is_file():   # before the vocabulary and the model are built
         raise RmdbError(f"{args.file}: no such audio file")
@@ -76,7 +79,7 @@ def cmd_speech(args) -> int:
         vocabulary = build_vocabulary(RuleSet(cfg.rules.directory).rules(), cfg.rules.locations, cfg.speech.names)
     result = sense_speech(args.file, args.backend or cfg.speech.backend_for_files,
                           cfg.speech.vosk_model, cfg.rules.language, cfg.speech.names, vocabulary,
-                          cfg.speech.whisper_settings())
+                          whisper_settings(cfg.speech))
     if args.json:
         emit_json(result, args.json)
         return 0

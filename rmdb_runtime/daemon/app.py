@@ -288,6 +288,7 @@ class Runtime:
         """Microphone -> recogniser thread -> utterance events (speech.backend != text)."""
         from ..sensors.listener import SpeechListener
         from ..sensors.language_model import BiasSettings
+        from ..sensors.backends import whisper_settings
         from ..sensors.recognizer_process import ProcessRecognizer
         from ..sensors.speech import EndpointConfig
 
@@ -297,7 +298,7 @@ class Runtime:
             ProcessRecognizer, sc.backend, sc.vosk_model,
             EndpointConfig(sc.vad_window_s, sc.vad_ratio, sc.vad_mode, sc.speculate_s),
             BiasSettings(sc.phrase_weight, sc.general_share, phrase_grammar=sc.phrase_grammar,
-                         min_agreement=sc.min_agreement), sc.streaming, sc.whisper_settings())
+                         min_agreement=sc.min_agreement), sc.streaming, whisper_settings(sc))
         # the robot's voice reaches the microphone only when it plays through a loudspeaker
         tc = self.config.tts
         audible = tc.backend == "espeak" and tc.output == "sounddevice"

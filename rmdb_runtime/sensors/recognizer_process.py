@@ -8,7 +8,8 @@ from __future__ import annotations
 import multiprocessing as mp
 import threading
 
-from .speech import SpeechError, make_recognizer
+from .backends import make_recognizer
+from .speech import SpeechError
 
 START_TIMEOUT_S = 120.0     # loading a model (and building a vocabulary) on a loaded machine
 

@@ -1,8 +1,9 @@
 """Speech recognition: voice-activity endpointing, then a recogniser per utterance.
 
-Backends, chosen by name (`speech.backend` in config):
-  vosk          the default for deployments; a Kaldi model directory from `speech.vosk_model`
-  pocketsphinx  ships an English model; used here to test on real speech
+Backends, chosen by name (`speech.backend` in config; sensors/backends.py):
+  whisper       Whisper tiny.en on CTranslate2, offline (sensors/whisper_recognizer.py)
+  vosk          a Kaldi model directory from `speech.vosk_model`
+  pocketsphinx  ships an English model
   text          no audio: utterances are typed or sent through the control socket
 
 Audio is 16 kHz mono 16-bit PCM. One endpointer (pocketsphinx's WebRTC-style VAD) marks the
@@ -25,7 +26,6 @@ import numpy as np
 from ..errors import RmdbError
 
 SAMPLE_RATE_HZ = 16000
-BACKENDS = ("whisper", "vosk", "pocketsphinx", "text")
 VOSK_MODELS_URL = "https://alphacephei.com/vosk/models"
 
 
@@ -402,25 +402,6 @@ def vosk_grammar(vocabulary) -> str:
     every single word and name, and "[unk]" for everything else."""
     items = {" ".join(p) for p in vocabulary.sentences()} | set(vocabulary.grammar_words())
     return json.dumps(sorted(items) + [UNKNOWN_WORD])
-
-
-def make_recognizer(backend: str, vosk_model: str | None = None,
-                    endpoint: EndpointConfig = EndpointConfig(), bias=None,
-                    streaming: bool = False, whisper=None) -> Recognizer | None:
-    """The named backend; None for `text` (utterances arrive as text, no audio). `bias`:
-    language_model.BiasSettings for pocketsphinx's vocabulary model; `streaming`: decode
-    pocketsphinx's audio while it is spoken; `whisper`: whisper_recognizer.WhisperSettings."""
-    if backend == "whisper":
-        from .whisper_recognizer import WhisperRecognizer
-
-        return WhisperRecognizer(endpoint, whisper)
-    if backend == "pocketsphinx":
-        return PocketsphinxRecognizer(endpoint, bias, streaming)
-    if backend == "vosk":
-        return VoskRecognizer(vosk_model, endpoint)
-    if backend == "text":
-        return None
-    raise SpeechError(f"speech.backend: unknown {backend!r}; one of {', '.join(BACKENDS)}")
 
 
 def read_pcm(path: str | Path) -> bytes:

@@ -75,21 +75,29 @@ def window_frames(n_frames: int, min_frames: int, pad_frames: int) -> int:
 
 
 def prompt_text(vocabulary, form: str, stop_words: frozenset[str] = frozenset()) -> str:
-    """The decoder's previous-text prompt for `vocabulary` (interaction/vocabulary.py)."""
+    """The decoder's previous-text prompt for `vocabulary` (interaction/vocabulary.py): names
+    capitalised as Whisper writes them, then the single words rules listen for (places,
+    greetings), then (`keywords`) the other content words, or (`phrases`) example sentences."""
+    from ..interaction.vocabulary import NAME_SLOT
+
     if vocabulary is None or form == "none":
         return ""
     names = sorted(n.capitalize() for n in vocabulary.names)
-    places = sorted({p[0] for p in vocabulary.declared if len(p) == 1} - set(vocabulary.names))
+    singles = sorted({p[0] for p in vocabulary.declared if len(p) == 1} - set(vocabulary.names) - {NAME_SLOT})
     if form == "names":
-        return ", ".join(names + places) + "." if names or places else ""
+        return ", ".join(names + singles) + "." if names or singles else ""
     if form == "keywords":
-        content = sorted(vocabulary.words - stop_words - set(places))
-        return ", ".join(names + places + content) + "."
+        content = sorted(vocabulary.words - stop_words - set(singles))
+        return ", ".join(names + singles + content) + "."
     sentences = [s for s in vocabulary.declared_sentences() if len(s) > 1]
     step = max(1, len(sentences) // PHRASE_EXAMPLES)
-    picked = sentences[::step][:PHRASE_EXAMPLES]
-    return " ".join(" ".join(w.capitalize() if w in vocabulary.names else w for w in s).capitalize() + "."
-                    for s in picked)
+    return " ".join(written(s, vocabulary.names) for s in sentences[::step][:PHRASE_EXAMPLES])
+
+
+def written(words: tuple[str, ...], names) -> str:
+    """A normalised phrase as a sentence: capital first letter, names and "I" capitalised."""
+    text = " ".join(w.capitalize() if w in names or w == "i" else w for w in words)
+    return text[:1].upper() + text[1:] + "."
 
 
 class WhisperRecognizer(Recognizer):
