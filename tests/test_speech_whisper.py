@@ -148,7 +148,7 @@ def test_speech_after_the_speculation_withdraws_it(tmp_path):
     assert seg.speculation_holds and len(sink.given) == 1
     # the words so far: from the speech start (the VAD may take a frame or two of the lead-in)
     assert len(first) - 2 * 1600 <= sink.given[0] <= len(first) + 2 * 3200
-    seg.feed(second[: 2 * 1600])                                        # speech again
+    seg.feed(second[: 2 * 4800])                                        # speech again
     assert not seg.speculation_holds
 
 

@@ -116,6 +116,7 @@ class Segmenter:
             self._raw_t0 += cut / (2 * SAMPLE_RATE_HZ)
         if self._vad.is_speech(frame):
             self._silent_frames = 0
+            self.speculation_holds = False
             return
         self._silent_frames += 1
         if self._ep.in_speech and self._silent_frames == self._speculate_frames:
