@@ -82,6 +82,31 @@ def write_config(tmp_path: Path, **overrides) -> Path:
     return config_copy(tmp_path, overrides)
 
 
+def hear_through_file_microphone(cfg: Path, log: Path, wait_s: float = 90.0) -> tuple[list[dict], dict]:
+    """A real daemon (real clock) on `cfg` until its interaction log `log` has an utterance
+    (or `wait_s` passed): (the log's records, the daemon's status then)."""
+    import json
+
+    from rmdb_runtime.config import load_config
+    from rmdb_runtime.daemon.app import Runtime
+
+    async def main():
+        rt = Runtime(load_config(cfg))
+        task = asyncio.create_task(rt.run())
+        deadline = time.monotonic() + wait_s
+        while time.monotonic() < deadline:
+            await asyncio.sleep(0.05)
+            if log.exists() and any(json.loads(line).get("event") == "utterance"
+                                    for line in log.read_text().splitlines()):
+                break
+        status = rt.status()
+        rt.shutdown()
+        assert await asyncio.wait_for(task, 60) == 0
+        return [json.loads(line) for line in log.read_text().splitlines()], status
+
+    return asyncio.run(main())
+
+
 def rmdb(*args, timeout=30, check=False):
     """Run the CLI as a user would (a subprocess)."""
     return subprocess.run([sys.executable, "-m", "rmdb_runtime.cli", *args], capture_output=True,

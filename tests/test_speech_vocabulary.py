@@ -7,19 +7,16 @@ import json
 import shutil
 import subprocess
 import textwrap
-import time
 
 import pytest
 
-from rmdb_runtime.config import load_config
-from rmdb_runtime.daemon.app import Runtime
 from rmdb_runtime.daemon.dialogue import FACE_OFFSETS, VOICES
 from rmdb_runtime.interaction.keywords import NAME_SCORE, extract_keywords, normalize
 from rmdb_runtime.interaction.rules import Context, Emotion, RuleSet, Snapshot, contains_any, select
 from rmdb_runtime.interaction.vocabulary import NAME_SLOT, build_vocabulary, names_from_kv
 from rmdb_runtime.sensors.language_model import build_arpa
 
-from conftest import REPO, write_config
+from conftest import REPO, hear_through_file_microphone, write_config
 
 needs_espeak = pytest.mark.skipif(shutil.which("espeak-ng") is None, reason="espeak-ng not installed")
 TABLE_5_1 = ["My name is Kondo.", "Please call me Kondo.", "I am Kondo.", "This is Kondo.", "Kondo."]
@@ -158,14 +155,17 @@ def _espeak_wav(path, text, voice="en-us"):
 
 @needs_espeak
 @pytest.mark.services
-def test_the_tts_gate_keeps_the_robots_own_voice_out_of_the_recogniser(tmp_path):
+@pytest.mark.parametrize("backend", ["pocketsphinx", "whisper"])
+def test_the_tts_gate_keeps_the_robots_own_voice_out_of_the_recogniser(tmp_path, backend):
     pytest.importorskip("pocketsphinx")
-    from rmdb_runtime.sensors.listener import SpeechListener
+    if backend == "whisper":
+        pytest.importorskip("faster_whisper")
     from rmdb_runtime.sensors.backends import make_recognizer
+    from rmdb_runtime.sensors.listener import SpeechListener
 
     wav = tmp_path / "own.wav"
     _espeak_wav(wav, "What is your name?")
-    rec = make_recognizer("pocketsphinx")   # one decoder for both runs: each run resets its stream
+    rec = make_recognizer(backend)   # one decoder for both runs: each run resets its stream
 
     def listen(gate):
         heard = []
@@ -180,6 +180,8 @@ def test_the_tts_gate_keeps_the_robots_own_voice_out_of_the_recogniser(tmp_path)
 
     open_mic, heard = listen(lambda: False)
     assert heard and open_mic.gated_blocks == 0
+    if backend == "whisper":     # it hears espeak-ng's question right, even without the rules' prompt
+        assert heard == ["what is your name"]
     gated, heard = listen(lambda: True)                        # the robot is speaking throughout
     assert heard == [] and gated.gated_blocks > 0
 
@@ -193,22 +195,7 @@ def test_a_wav_through_the_file_microphone_reaches_a_rule(tmp_path):
     cfg = write_config(tmp_path, **{"speech.backend": "pocketsphinx", "speech.device": f"file:{wav}",
                                     "executor.planner": "inline"})
 
-    async def main():
-        rt = Runtime(load_config(cfg))
-        task = asyncio.create_task(rt.run())
-        log = tmp_path / "interactions.jsonl"
-        deadline = time.monotonic() + 90
-        while time.monotonic() < deadline:
-            await asyncio.sleep(0.05)
-            if log.exists() and any(json.loads(line).get("event") == "utterance"
-                                    for line in log.read_text().splitlines()):
-                break
-        status = rt.status()
-        rt.shutdown()
-        assert await asyncio.wait_for(task, 60) == 0
-        return [json.loads(line) for line in log.read_text().splitlines()], status
-
-    records, status = asyncio.run(main())
+    records, status = hear_through_file_microphone(cfg, tmp_path / "interactions.jsonl")
     heard = [r for r in records if r.get("event") == "utterance"]
     assert heard, records
     assert heard[0]["rule"] == "name.WhatYourName", {k: heard[0].get(k) for k in ("utterance", "keywords", "rule")}
