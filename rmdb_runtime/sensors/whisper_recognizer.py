@@ -167,7 +167,8 @@ class WhisperRecognizer(Recognizer):
         prompt = ([tok.sot_prev] + self._prompt_tokens if self._prompt_tokens else []) + \
             list(tok.sot_sequence) + [tok.no_timestamps]
         res = self.model.model.generate(enc, [prompt], beam_size=s.beam_size, return_scores=True,
-                                        return_no_speech_prob=True, max_length=MAX_NEW_TOKENS,
+                                        return_no_speech_prob=True,
+                                        max_length=len(prompt) + MAX_NEW_TOKENS,   # the prompt counts
                                         suppress_blank=True, suppress_tokens=[-1])[0]
         ids = [t for t in res.sequences_ids[0] if t < tok.eot]
         speech_p = 1.0 - float(res.no_speech_prob)
