@@ -101,8 +101,8 @@ speech:                       # speech recognition (thesis 5.3.5)
   vosk_model: null            # a Vosk model directory (https://alphacephei.com/vosk/models)
   whisper_model: null         # a CTranslate2 Whisper model directory; null: the bundled tiny.en
   whisper_prompt: names       # none | names | keywords | phrases: what of the rules biases Whisper
-  whisper_window_min_frames: 1000   # the encoder's window: at least this many 10 ms frames ...
-  whisper_window_pad_frames: 200    # ... and the utterance plus this many (0: Whisper's 30 s)
+  whisper_window_min_frames: 600    # the encoder's window: at least this many 10 ms frames ...
+  whisper_window_pad_frames: 100    # ... and the utterance plus this many (0: Whisper's 30 s)
   whisper_beam_size: 1        # 1: greedy
   whisper_threads: 2
   whisper_min_speech_prob: 0.4  # a window Whisper finds less likely speech gives no words

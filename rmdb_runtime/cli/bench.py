@@ -150,8 +150,8 @@ def register(sub, common) -> None:
     bs.add_argument("--whisper-model", help="a CTranslate2 Whisper model directory (default: the bundled tiny.en)")
     bs.add_argument("--whisper-prompt", default="names", choices=["none", "names", "keywords", "phrases"],
                     help="what of the rules' vocabulary biases Whisper (speech.whisper_prompt)")
-    bs.add_argument("--whisper-window-min", type=int, default=1000, help="speech.whisper_window_min_frames")
-    bs.add_argument("--whisper-window-pad", type=int, default=200, help="speech.whisper_window_pad_frames")
+    bs.add_argument("--whisper-window-min", type=int, default=600, help="speech.whisper_window_min_frames")
+    bs.add_argument("--whisper-window-pad", type=int, default=100, help="speech.whisper_window_pad_frames")
     bs.add_argument("--whisper-beam", type=int, default=1, help="speech.whisper_beam_size")
     bs.add_argument("--vad-window-s", type=float, default=0.3, help="speech.vad_window_s")
     bs.add_argument("--vad-ratio", type=float, default=0.9, help="speech.vad_ratio")
