@@ -4,18 +4,19 @@ faster-whisper-tiny.en conversion, MIT); `speech.whisper_model` points at anothe
 directory (model.bin, config.json, tokenizer.json) instead.
 
 Each utterance the endpointer closes (speech.Segmenter) is decoded whole, greedily, without
-timestamps: one encoder pass and one short decoder run. Two choices make it fast enough to
-answer a visitor:
-  window   Whisper's encoder is trained on 30 s (3000 mel frames) and faster-whisper always
-           pads to that; CTranslate2 accepts a shorter input. The utterance is encoded in
-           max(window_min_frames, its frames + window_pad_frames) frames: ~10x less encoder
-           work for a 1-2 s question. Too short a window drops words or repeats them, so both
-           numbers are chosen by cross-validation over voices (rmdb bench speech --tune).
-  prompt   what the rules listen for biases the decoder through its previous-text prompt
-           (Whisper's `initial_prompt` / faster-whisper's `hotwords` slot): the names (which
-           Whisper would otherwise spell as ordinary words: "Kondo" -> "condo") and the
-           places, or also the rules' content words, or example sentences (PROMPTS). Rebuilt
-           at every vocabulary change, like pocketsphinx's biased model.
+timestamps: one encoder pass and one short decoder run; with `speech.speculate_s` already at
+the first silence, while the endpointer still waits (speech.Segmenter). Two choices:
+  window   (speed) Whisper's encoder is trained on 30 s (3000 mel frames) and faster-whisper
+           always pads to that; CTranslate2 accepts a shorter input. The utterance is encoded
+           in max(window_min_frames, its frames + window_pad_frames) frames (600 and 100
+           shipped: 6 s for a question; measured 0.09 vs 0.98 real-time factor for 30 s under
+           the same load). Too short a window drops words or repeats them, so both numbers are
+           chosen by cross-validation over voices (rmdb bench speech --tune --grid).
+  prompt   (what it hears) the rules' vocabulary biases the decoder through its previous-text
+           prompt (Whisper's `initial_prompt`, faster-whisper's `hotwords` slot): the names
+           (which Whisper would otherwise spell as ordinary words: "Kondo" -> "condo", "Cando")
+           and the single words rules listen for, or also the rules' content words, or example
+           sentences (PROMPTS). Rebuilt at every vocabulary change, like pocketsphinx's model.
 
 Confidence: the decoder's mean token log-probability, exp() to 0..1, times the chance the
 window holds speech (1 - no_speech_prob); every word of the utterance carries it (Whisper
