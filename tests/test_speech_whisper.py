@@ -106,6 +106,17 @@ def test_the_short_encoder_window_pads_short_utterances_and_caps_at_30_s():
     assert window_frames(130, 1000, 0) == FULL_WINDOW_FRAMES   # pad 0: Whisper's own 30 s
 
 
+def test_decoding_loops_are_kept_once_and_ordinary_repeats_stay():
+    from rmdb_runtime.sensors.whisper_recognizer import collapse_repeats
+
+    assert collapse_repeats(["hello"] * 16) == ["hello"]
+    loop = "excuse me where is the toilet".split()
+    assert collapse_repeats(loop * 4 + ["excuse", "me", "where", "is", "the"]) == loop
+    assert collapse_repeats("thank you thank you very much".split()) == "thank you thank you very much".split()
+    assert collapse_repeats("no no no i am fine".split()) == ["no", "i", "am", "fine"]
+    assert collapse_repeats([]) == []
+
+
 def test_the_speculative_decode_answers_the_end_and_is_dropped_when_speech_resumes(tmp_path, vocabulary):
     from rmdb_runtime.sensors.whisper_recognizer import WhisperRecognizer
 

@@ -38,6 +38,7 @@ MAX_PROMPT_TOKENS = 200        # Whisper's prompt holds at most half its 448-tok
 MAX_NEW_TOKENS = 64            # a visitor's sentence; stops a hallucinated loop early
 PHRASE_EXAMPLES = 12           # example sentences in the `phrases` prompt
 WARM_UP_SAMPLES = 16000        # one second of silence decoded at start
+LOOP_REPEATS = 3               # a word sequence said this many times in a row is a decoding loop
 
 
 @dataclass(frozen=True)
@@ -93,6 +94,31 @@ def prompt_text(vocabulary, form: str, stop_words: frozenset[str] = frozenset())
     sentences = [s for s in vocabulary.declared_sentences() if len(s) > 1]
     step = max(1, len(sentences) // PHRASE_EXAMPLES)
     return " ".join(written(s, vocabulary.names) for s in sentences[::step][:PHRASE_EXAMPLES])
+
+
+def collapse_repeats(words: list[str], repeats: int = LOOP_REPEATS) -> list[str]:
+    """`words` with every run of one word sequence repeated `repeats` or more times in a row
+    kept once: Whisper's decoding loops ("hello hello hello ...", a question four times
+    over), which the reference implementation catches by compression ratio and re-decodes."""
+    out = list(words)
+    changed = True
+    while changed:
+        changed = False
+        for n in range(1, len(out) // repeats + 1):
+            k = 0
+            while k + n * repeats <= len(out):
+                gram = out[k:k + n]
+                run = 1
+                while out[k + run * n:k + (run + 1) * n] == gram:
+                    run += 1
+                if run >= repeats:
+                    tail = out[k + run * n:]
+                    if tail and gram[:len(tail)] == tail:   # a loop cut off mid-sequence
+                        tail = []
+                    out = out[:k + n] + tail
+                    changed = True
+                k += 1
+    return out
 
 
 def written(words: tuple[str, ...], names) -> str:
@@ -189,7 +215,7 @@ class WhisperRecognizer(Recognizer):
         else:
             text, conf = self.transcribe(pcm)
         self._speculation = None
-        words = normalize(text).split()
+        words = collapse_repeats(normalize(text).split())
         if not words:
             return None
         # Whisper gives no word times: the words are spread evenly over the utterance
