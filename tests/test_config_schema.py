@@ -156,6 +156,6 @@ def test_a_partial_config_elsewhere_finds_the_shipped_files_for_what_it_leaves_o
 
 
 def test_the_recogniser_latency_model_loads_partly_given(tmp_path):
-    speech = load_config(_written(tmp_path, "speech:\n  virtual_latency:\n    base_s: 0.5\n")).speech
+    speech = load_config(written_yaml(tmp_path, "speech:\n  virtual_latency:\n    base_s: 0.5\n")).speech
     assert speech.virtual_latency.base_s == 0.5
     assert speech.virtual_latency.latency_s(2.0) == pytest.approx(0.5 + 2.0 * SpeechConfig().virtual_latency.per_speech_s)

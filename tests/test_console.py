@@ -3,6 +3,7 @@ Playwright driving Debian's chromium headless. The robot renders, a click plays 
 joints move on the stream, stop holds, and nothing is served without the token."""
 
 import json
+import time
 
 import numpy as np
 import pytest
