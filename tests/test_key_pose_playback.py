@@ -20,12 +20,14 @@ from rmdb_runtime.robot.kinematics import marker
 from conftest import REPO, rmdb, write_config
 from daemon_process import running_daemon
 
-PLAYED_SHARE = 0.8          # of the gesture's frames that must be played after the transition
 
 
 @pytest.fixture(scope="module")
 def lib(robot):
     return GestureLibrary(robot, REPO / "database" / "gestures", 30.0, REPO / "database" / "motion")
+
+
+PLAYED_SHARE = 0.8          # of a gesture's duration a --wait must last (it returns at the end)
 
 
 def make(robot, checker):
@@ -58,7 +60,8 @@ def test_byebye_both_interrupting_a_gesture_still_plays_its_wave(robot, checker,
 
     frames, h, traj = asyncio.run(main())
     assert h.outcome == "completed"
-    assert len(frames) >= PLAYED_SHARE * traj.n_frames, (len(frames), traj.n_frames)
+    # everything from the first key pose on is played (3.5.4), the hand-over before it
+    assert len(frames) >= traj.n_frames - traj.key_frames[0], (len(frames), traj.n_frames)
     after = frames[h.blend_frames:]                       # past the hand-over
     for side in ("l", "r"):
         hand = marker(robot, after, f"hand_{side}")

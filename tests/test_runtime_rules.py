@@ -70,7 +70,7 @@ def test_interactions_are_logged_with_their_timings_and_interruptions(tmp_path):
     async def main():
         rt, task = await _start(cfg)
         await rt.person_at("speaker", [0.4, 1.2, 1.5])
-        await rt.clock.sleep(12.0)  # greeted; the greeting (a captured bow, ~8.4 s) has ended
+        await rt.clock.sleep(16.0)  # greeted; the greeting (GAZE and a captured wave, ~12.5 s) has ended
         first = await rt.hear("can we dance", at=[0.5, 1.2, 1.5])   # she stepped closer
         await rt.clock.sleep(0.5)  # mid-gesture and mid-sentence
         second = await rt.hear("where is the bathroom")
@@ -114,7 +114,7 @@ def test_idle_and_arrival_events_drive_action_rules(tmp_path):
         rt, task = await _start(cfg)
         await rt.person_at("amy", [-0.6, 1.1, 1.4])
         await rt.clock.sleep(0.5)
-        await rt.clock.sleep(14.0)   # the greeting (a captured bow, ~8.4 s), then idle time
+        await rt.clock.sleep(18.0)   # the greeting (GAZE and a captured wave, ~12.5 s), then idle time
         await _stop(rt, task)
         return [r for r in rt.interaction_log.records if r["event"] != "presence"]
 

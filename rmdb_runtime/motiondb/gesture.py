@@ -32,12 +32,13 @@ from .store import GestureEntry
 from ..motion.key_pose import correct_key_pose
 from ..motion.keyframes import KeyframeGesture
 from ..motion.mirror import mirror
+from ..motion.retime import limit_speed
 from ..motion.synthesis import ExampleSet
 from ..motion.trajectory import Trajectory
 
 HAND_TARGET = ("x", "y", "z")
 HEAD_PREFIXES = ("neck_", "eye_")
-VELOCITY_MARGIN = 0.95     # slow a resampled gesture until every channel is under this share
+VELOCITY_MARGIN = 0.95     # a too-fast step is slowed until every channel is under this share of its limit
 
 
 @dataclass(frozen=True)
@@ -175,14 +176,10 @@ class DatabaseGesture:
         frames, key = self._repeat(frames, key, int(given.get("repeats", 0)))
         frames = np.clip(frames, robot.lower[ch], robot.upper[ch])
         speed = given.get("speed", 1.0)
+        # too-fast steps slowed where they are, not the whole gesture by its fastest step
+        frames, key = limit_speed(frames, key, e.rate_hz * speed, robot.velocity_limit[ch], VELOCITY_MARGIN)
         traj = Trajectory(self.name, ch, frames, e.rate_hz * speed, given, (key,),
                           self.spec.hold_end, self.spec.approach_s)
-        if traj.n_frames > 1:
-            peak = np.abs(np.diff(frames, axis=0)).max(axis=0) * traj.rate_hz / robot.velocity_limit[ch]
-            over = float(peak.max()) / VELOCITY_MARGIN
-            if over > 1.0:
-                traj = Trajectory(self.name, ch, frames, traj.rate_hz / over, given, (key,),
-                                  self.spec.hold_end, self.spec.approach_s)
         # the key pose on a sample of the played rate, not between two: a captured pointing arm
         # swings through it without the authored hold (a few cm a frame), so slow by < 1 frame
         at = key * rate_hz / traj.rate_hz
