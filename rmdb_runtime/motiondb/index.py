@@ -33,10 +33,11 @@ import numpy as np
 
 from ..atomic import atomic_open, atomic_write_text
 from ..errors import MocapError, RmdbError
-from ..motion.classify.bag_of_features import BagOfFeatures, Factor
+from ..motion.classify.bag_of_features import BagOfFeatures, Factor, in_threads
 from ..motion.classify.evaluation import load_msrc12_file
 from ..motion.classify.features import FeatureConfig
 from ..motion.classify.retrieval import METHODS, MotionIndex, RetrievalConfig, describe
+from ..motion.classify.wavelet import fft_workers
 from ..motion.mocap.load import LoadOptions, load_capture, parse_source
 
 INDEX_VERSION = 1
@@ -82,9 +83,15 @@ def _feature_key(kind: str, fmt: str, opts: LoadOptions, feature_cfg: FeatureCon
 
 
 def extract_file(cf: CaptureFile, method: str, feature_cfg: FeatureConfig, cache_dir: Path | None,
-                 opts: LoadOptions = LoadOptions()) -> dict:
+                 opts: LoadOptions = LoadOptions(), fft_threads: int = -1) -> dict:
     """One file -> its features (from the content-hash cache when there), valid mask and
     metadata; {"skipped": reason} when it cannot be read. Runs in a worker process."""
+    with fft_workers(fft_threads):
+        return _extract_file(cf, method, feature_cfg, cache_dir, opts)
+
+
+def _extract_file(cf: CaptureFile, method: str, feature_cfg: FeatureConfig, cache_dir: Path | None,
+                  opts: LoadOptions) -> dict:
     cpu0 = time.process_time()
     try:
         sha = content_hash(cf.path)
@@ -102,20 +109,19 @@ def extract_file(cf: CaptureFile, method: str, feature_cfg: FeatureConfig, cache
     kind = "f" if method in ("bomf", "matchweb-f") else "p"
     key = f"{sha}_{_feature_key(kind, cf.fmt, opts, feature_cfg)}"
     hit = False
-    if cache_dir is not None and (cache_dir / f"{key}.feat.npy").is_file():
+    cached = cache_dir / f"{key}.npz" if cache_dir is not None else None
+    if cached is not None and cached.is_file():
         try:
-            feat = np.load(cache_dir / f"{key}.feat.npy", allow_pickle=False)
-            valid = np.load(cache_dir / f"{key}.valid.npy", allow_pickle=False)
+            with np.load(cached, allow_pickle=False) as z:
+                feat, valid = z["feat"], z["valid"]
             hit = feat.shape[0] == valid.shape[0] == seq.n_frames
-        except (OSError, ValueError):
+        except (OSError, ValueError, KeyError):
             hit = False
     if not hit:
         feat, valid = probe.features(seq)
-        if cache_dir is not None:
-            cache_dir.mkdir(parents=True, exist_ok=True)
-            for suffix, arr in (("feat", feat), ("valid", valid)):
-                with atomic_open(cache_dir / f"{key}.{suffix}.npy", "wb") as fh:
-                    np.save(fh, arr)
+        if cached is not None:         # one file per capture: one fsync, not two
+            with atomic_open(cached, "wb") as fh:
+                np.savez(fh, feat=feat, valid=valid)
     return {"file": str(cf.path), "fmt": cf.fmt, "sha256": sha, "frames": int(seq.n_frames),
             "rate_hz": float(seq.rate_hz), "skeleton": seq.skeleton, "gesture": gesture, "tags": tags,
             "feat": feat, "valid": valid, "cache_hit": hit, "cpu_s": time.process_time() - cpu0}
@@ -128,8 +134,14 @@ def extract_all(files: list[CaptureFile], method: str, feature_cfg: FeatureConfi
         return [extract_file(cf, method, feature_cfg, cache_dir, opts) for cf in files]
     from joblib import Parallel, delayed
 
-    return Parallel(n_jobs=jobs, backend="loky")(
-        delayed(extract_file)(cf, method, feature_cfg, cache_dir, opts) for cf in files)
+    # the biggest files first, so no worker is left with a long one at the end
+    order = sorted(range(len(files)), key=lambda k: -files[k].path.stat().st_size)
+    done = Parallel(n_jobs=jobs, backend="loky")(
+        delayed(extract_file)(files[k], method, feature_cfg, cache_dir, opts, 1) for k in order)
+    out = [None] * len(files)
+    for k, e in zip(order, done):
+        out[k] = e
+    return out
 
 
 # ---- writing -------------------------------------------------------------------------------------
@@ -204,8 +216,8 @@ def build_index(data: str | list[str], out: str | Path, method: str = "bomf", cf
         cfg, feature_cfg = src.cfg, src.feature_cfg
     else:
         idx.bag_ = None
-        idx.fit_model([e["feat"] for e in good])
-    parts = [idx.recording_arrays(e["feat"], e["valid"], e["rate_hz"]) for e in good]
+        idx.fit_model([e["feat"] for e in good], threads=jobs)
+    parts = in_threads(lambda e: idx.recording_arrays(e["feat"], e["valid"], e["rate_hz"]), good, jobs)
     idx.set_arrays(parts, rates.pop())
     t2 = time.perf_counter()
     model = _save_model(out, idx)
@@ -272,7 +284,9 @@ def add_to_index(index_dir: str | Path, data: str, jobs: int | None = None, cach
     idx.set_model(pi.index.mean_, pi.index.std_, pi.index.bag_)
     old = {k: np.asarray(v) for k, v in _index_arrays(pi.index).items()}
     idx.load_arrays(old, pi.rate_hz)
-    idx.set_arrays([idx.recording_arrays(e["feat"], e["valid"], e["rate_hz"]) for e in new], pi.rate_hz, append=True)
+    arrays_of = idx.recording_arrays
+    idx.set_arrays(in_threads(lambda e: arrays_of(e["feat"], e["valid"], e["rate_hz"]), new, jobs),
+                   pi.rate_hz, append=True)
     generation = pi.manifest["generation"] + 1
     arrays = _write_arrays(index_dir, generation, _index_arrays(idx))
     first = len(pi.recordings)
@@ -348,11 +362,12 @@ class _MappedRows:
             self.mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
         self.array = np.frombuffer(self.mm, dtype=dtype, count=int(np.prod(shape)), offset=self.offset).reshape(shape)
         self.row_bytes = int(shape[1]) * np.dtype(dtype).itemsize
+        self._close = os.close          # still callable while the interpreter tears `os` down
         self.path, self.fd, self.buffer = path, os.open(path, os.O_RDONLY), None
 
     def __del__(self) -> None:
         if getattr(self, "fd", None) is not None:
-            os.close(self.fd)
+            self._close(self.fd)
 
     def read(self, a: int, b: int) -> np.ndarray:
         """Rows [a, b) copied from the page cache into one reused buffer. Scanning the map

@@ -44,12 +44,20 @@ class BagOfFeatures:
     def offsets(self) -> np.ndarray:
         return np.cumsum([0] + [f.k for f in self.factors])[:-1]
 
-    def fit(self, features: list[np.ndarray]) -> "BagOfFeatures":
-        x = np.concatenate(features)
-        self.codebooks_ = [kmeans(x[:, f.start:f.stop], f.k, seed=self.seed + n)
-                           for n, f in enumerate(self.factors)]
-        # kernel width per factor: the median distance of a frame to its nearest centre
-        self.sigma_ = np.array([_median_nearest(x[:, f.start:f.stop], cb) for f, cb in zip(self.factors, self.codebooks_)])
+    def fit(self, features: list[np.ndarray] | np.ndarray, threads: int = 1) -> "BagOfFeatures":
+        """One codebook per factor, `threads` factors at a time (each is its own seeded
+        k-means on its own columns: the same codebooks in any order)."""
+        x = np.concatenate(features) if isinstance(features, list) else features
+
+        def one(n: int) -> tuple[np.ndarray, float]:
+            f = self.factors[n]
+            cb = kmeans(x[:, f.start:f.stop], f.k, seed=self.seed + n)
+            # kernel width: the median distance of a frame to its nearest centre
+            return cb, _median_nearest(x[:, f.start:f.stop], cb)
+
+        fitted = in_threads(one, range(len(self.factors)), threads)
+        self.codebooks_ = [cb for cb, _ in fitted]
+        self.sigma_ = np.array([sig for _, sig in fitted])
         return self
 
     def weights(self, features: np.ndarray) -> np.ndarray:
@@ -99,6 +107,17 @@ class BagOfFeatures:
             obj.codebooks_ = [z[f"codebook_{n}"] for n in range(len(factors))]
             obj.sigma_ = z["sigma"]
         return obj
+
+
+def in_threads(fn, items, threads: int) -> list:
+    """[fn(x) for x in items], `threads` at a time (numpy and the nogil kernels release the GIL)."""
+    items = list(items)
+    if threads <= 1 or len(items) <= 1:
+        return [fn(x) for x in items]
+    from concurrent.futures import ThreadPoolExecutor
+
+    with ThreadPoolExecutor(max_workers=threads) as pool:
+        return list(pool.map(fn, items))
 
 
 def pyramid_weights(levels: int) -> np.ndarray:
@@ -182,14 +201,12 @@ def _intersections(query, rows, level_cols, weights):
 
 def intersection_scores(query: np.ndarray, rows: np.ndarray, levels: int, n_bins: int) -> np.ndarray:
     """I(A, B) of eq. 3.9 between one query pyramid (A) and many window pyramids (B)."""
-    level_cols = np.array([0] + [n_bins * (2 ** (l + 1) - 1) for l in range(levels + 1)], dtype=np.int64)
-    return _intersections(query.astype(np.float32), rows, level_cols, pyramid_weights(levels))
+    return _intersections(query.astype(np.float32), rows, _level_cols(levels, n_bins), pyramid_weights(levels))
 
 
-@numba.njit(cache=True, nogil=True, parallel=True)
-def _intersections_u8(query, rows, level_cols, weights):
-    n = rows.shape[0]
-    out = np.empty(n, dtype=np.float64)
+@numba.njit(cache=True, nogil=True)
+def _level_scales(query, level_cols, weights):
+    """Eq. 3.9's weight of each level over the query's own total at that level."""
     n_lev = len(weights)
     scale = np.zeros(n_lev)
     for lev in range(n_lev):
@@ -197,20 +214,37 @@ def _intersections_u8(query, rows, level_cols, weights):
         for i in range(level_cols[lev], level_cols[lev + 1]):
             denom += query[i]
         scale[lev] = weights[lev] / denom if denom > 0 else 0.0
-    for w in numba.prange(n):
-        m = np.minimum(query, rows[w])          # one vector minimum per window, then level sums
-        total = 0.0
-        for lev in range(n_lev):
-            s = 0
-            for i in range(level_cols[lev], level_cols[lev + 1]):
-                s += m[i]
-            total += scale[lev] * s
-        out[w] = total
+    return scale
+
+
+@numba.njit(cache=True, nogil=True, inline="always")
+def _score_row(query, row, level_cols, scale):
+    total = 0.0
+    for lev in range(len(scale)):
+        s = np.uint32(0)            # integer sums: exact, in any order
+        for i in range(level_cols[lev], level_cols[lev + 1]):
+            a = query[i]
+            b = row[i]
+            s += np.uint32(a if a < b else b)
+        total += scale[lev] * s
+    return total
+
+
+@numba.njit(cache=True, nogil=True, parallel=True)
+def _intersections_u8(query, rows, level_cols, weights):
+    scale = _level_scales(query, level_cols, weights)
+    out = np.empty(rows.shape[0], dtype=np.float64)
+    for w in numba.prange(rows.shape[0]):
+        out[w] = _score_row(query, rows[w], level_cols, scale)
     return out
+
+
+def _level_cols(levels: int, n_bins: int) -> np.ndarray:
+    return np.array([0] + [n_bins * (2 ** (l + 1) - 1) for l in range(levels + 1)], dtype=np.int64)
 
 
 def intersection_scores_quantised(query: np.ndarray, rows: np.ndarray, levels: int, n_bins: int) -> np.ndarray:
     """Eq. 3.9 on histograms stored as integer shares (uint8 255ths, query and windows alike):
-    one vector minimum of bytes per window (the float version's scan, at a quarter of the memory)."""
-    level_cols = np.array([0] + [n_bins * (2 ** (l + 1) - 1) for l in range(levels + 1)], dtype=np.int64)
-    return _intersections_u8(np.ascontiguousarray(query, np.uint8), rows, level_cols, pyramid_weights(levels))
+    exact integer sums of byte minima per level (the float version's scan, at a quarter of the memory)."""
+    return _intersections_u8(np.ascontiguousarray(query, np.uint8), rows, _level_cols(levels, n_bins),
+                             pyramid_weights(levels))

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 
@@ -35,9 +36,7 @@ def kmeans(x: np.ndarray, k: int, seed: int = 0, iters: int = 30, max_fit_rows: 
             break
         labels = new
         counts = np.bincount(labels, minlength=k)
-        sums = np.zeros_like(centres)
-        for dim in range(x.shape[1]):
-            sums[:, dim] = np.bincount(labels, weights=x[:, dim], minlength=k)
+        sums = _centre_sums(x, labels, k)
         filled = counts > 0
         moved = np.zeros(k)
         moved[filled] = np.abs(sums[filled] / counts[filled, None] - centres[filled]).max(axis=1)
@@ -55,3 +54,15 @@ def assign(x: np.ndarray, centres: np.ndarray) -> np.ndarray:
     d = (xv ** 2).sum(1)[:, None] - 2.0 * xv @ centres.T + (centres ** 2).sum(1)[None, :]
     out[ok] = np.argmin(d, axis=1)
     return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _centre_sums(x, labels, k):
+    """Per-centre sums of the rows, each added in row order (what np.bincount with weights
+    does column by column, in one pass over the rows instead of one per column)."""
+    sums = np.zeros((k, x.shape[1]))
+    for i in range(x.shape[0]):
+        c = labels[i]
+        for d in range(x.shape[1]):
+            sums[c, d] += x[i, d]
+    return sums

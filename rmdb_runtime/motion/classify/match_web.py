@@ -23,45 +23,49 @@ def subsequence_dtw(query, data, data_valid):
     n, d = query.shape
     m = data.shape[0]
     inf = np.inf
-    cost = np.full((3, m), inf)                 # rows i, i-1, i-2 in a ring
-    length = np.zeros((3, m), dtype=np.int64)
-    start = np.zeros((3, m), dtype=np.int64)
+    # rows i (c0), i-1 (c1), i-2 (c2) as three buffers that rotate: no modulo indexing, and
+    # the step choice reads its three candidates once (twice as fast, the same comparisons
+    # in the same order, so the same result bit for bit)
+    c0, c1, c2 = np.full(m, inf), np.full(m, inf), np.full(m, inf)
+    l0, l1, l2 = np.zeros(m, np.int64), np.zeros(m, np.int64), np.zeros(m, np.int64)
+    s0, s1, s2 = np.zeros(m, np.int64), np.zeros(m, np.int64), np.zeros(m, np.int64)
     # frame distances of query row i to every data frame, feature by feature: the loop over j
     # is contiguous and vectorises (half the time), and each distance still sums its features
     # in the same order, so the result is bit-for-bit the frame-by-frame one
     data_t = np.ascontiguousarray(data.T)
     sq = np.empty(m)
     for i in range(n):
-        cur, p1, p2 = i % 3, (i - 1) % 3, (i - 2) % 3
         sq[:] = 0.0
         for k in range(d):
             qk = query[i, k]
             for j in range(m):
                 diff = qk - data_t[k, j]
                 sq[j] += diff * diff
-        for j in range(m):
-            if not data_valid[j]:
-                cost[cur, j] = inf
-                continue
-            c = np.sqrt(sq[j])
-            if i == 0:
-                cost[cur, j], length[cur, j], start[cur, j] = c, 1, j      # free start
-                continue
-            best, blen, bst = inf, 0, 0
-            if j >= 1 and cost[p1, j - 1] < best:                          # (1, 1)
-                best, blen, bst = cost[p1, j - 1], length[p1, j - 1], start[p1, j - 1]
-            if j >= 2 and cost[p1, j - 2] < best:                          # (1, 2): data runs faster
-                best, blen, bst = cost[p1, j - 2], length[p1, j - 2], start[p1, j - 2]
-            if i >= 2 and j >= 1 and cost[p2, j - 1] < best:               # (2, 1): data runs slower
-                best, blen, bst = cost[p2, j - 1], length[p2, j - 1], start[p2, j - 1]
-            cost[cur, j] = best + c
-            length[cur, j] = blen + 1
-            start[cur, j] = bst
-    last = (n - 1) % 3
-    out = np.empty(m)
+        if i == 0:
+            for j in range(m):                                              # free start
+                if data_valid[j]:
+                    c0[j], l0[j], s0[j] = np.sqrt(sq[j]), 1, j
+                else:
+                    c0[j], l0[j], s0[j] = inf, 0, 0
+        else:
+            for j in range(m):
+                best, blen, bst = inf, 0, 0
+                if j >= 1 and c1[j - 1] < best:                             # (1, 1)
+                    best, blen, bst = c1[j - 1], l1[j - 1], s1[j - 1]
+                if j >= 2 and c1[j - 2] < best:                             # (1, 2): data runs faster
+                    best, blen, bst = c1[j - 2], l1[j - 2], s1[j - 2]
+                if i >= 2 and j >= 1 and c2[j - 1] < best:                  # (2, 1): data runs slower
+                    best, blen, bst = c2[j - 1], l2[j - 1], s2[j - 1]
+                # invalid data frames cannot be on a path
+                c0[j] = best + np.sqrt(sq[j]) if data_valid[j] else inf
+                l0[j], s0[j] = blen + 1, bst
+        c0, c1, c2 = c2, c0, c1
+        l0, l1, l2 = l2, l0, l1
+        s0, s1, s2 = s2, s0, s1
+    out = np.empty(m)                       # after the last rotation, row n-1 is c1
     for j in range(m):
-        out[j] = cost[last, j] / length[last, j] if cost[last, j] < inf else inf
-    return out, start[last].copy()
+        out[j] = c1[j] / l1[j] if c1[j] < inf else inf
+    return out, s1.copy()
 
 
 def local_minima(cost: np.ndarray, radius: int) -> np.ndarray:

@@ -13,6 +13,7 @@ subsequence-DTW cost. Either way the result is a ranked list of spans.
 from __future__ import annotations
 
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, replace
 
 import numba
@@ -168,16 +169,21 @@ class MotionIndex:
         self.timings_s = {"features": t1 - t0, "index": t2 - t1, "total": t2 - t0}
         return self
 
-    def fit_model(self, feats: list[np.ndarray]) -> None:
+    def fit_model(self, feats: list[np.ndarray], threads: int = 1) -> None:
         """What is learnt from the data, unlabelled: the DP normalisation and the codebooks."""
         allf = np.concatenate(feats)
-        self.mean_ = np.nanmean(allf, axis=0)
-        self.std_ = np.nanstd(allf, axis=0) + 1e-6
-        if self.method in ("bomf", "bof-p"):
-            dim = feats[0].shape[1]
-            soft = self.cfg.soft if self.method == "bomf" else self.cfg.soft_p
-            self.bag_ = BagOfFeatures(self._factors(dim), levels=self.cfg.levels, seed=self.cfg.seed, soft=soft)
-            self.bag_.fit(feats)
+
+        def stats() -> tuple[np.ndarray, np.ndarray]:
+            return np.nanmean(allf, axis=0), np.nanstd(allf, axis=0) + 1e-6
+
+        with ThreadPoolExecutor(max_workers=1) as pool:     # beside the codebooks when threads > 1
+            moments = pool.submit(stats) if threads > 1 else None
+            if self.method in ("bomf", "bof-p"):
+                dim = feats[0].shape[1]
+                soft = self.cfg.soft if self.method == "bomf" else self.cfg.soft_p
+                self.bag_ = BagOfFeatures(self._factors(dim), levels=self.cfg.levels, seed=self.cfg.seed, soft=soft)
+                self.bag_.fit(allf, threads)
+            self.mean_, self.std_ = moments.result() if moments is not None else stats()
 
     def set_model(self, mean: np.ndarray, std: np.ndarray, bag: BagOfFeatures | None) -> None:
         """A model fitted before (a persistent index's): new recordings are indexed with it."""

@@ -11,12 +11,27 @@ scale <-> frequency map used here. Signals are padded by reflection against edge
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
 import functools
 
 import numpy as np
 import scipy.fft
 
 MORLET_W0 = 6.0
+# FFT threads: every core by default; a worker process of a parallel build takes one, or the
+# workers' threads would fight over the same cores (the split does not change the transform)
+_FFT_WORKERS = contextvars.ContextVar("fft_workers", default=-1)
+
+
+@contextlib.contextmanager
+def fft_workers(n: int):
+    """FFT threads of morlet_cwt_power inside the block."""
+    token = _FFT_WORKERS.set(int(n))
+    try:
+        yield
+    finally:
+        _FFT_WORKERS.reset(token)
 
 
 def scales_for_frequencies(freqs_hz: np.ndarray, w0: float = MORLET_W0) -> np.ndarray:
@@ -38,9 +53,10 @@ def morlet_cwt_power(signals: np.ndarray, rate_hz: float, scales_s: np.ndarray,
     pad = min(t_count - 1, int(np.ceil(4.0 * scales_s.max() * rate_hz)))
     x = np.pad(signals, ((pad, pad), (0, 0)), mode="reflect") if pad > 0 else signals
     n_fft = scipy.fft.next_fast_len(x.shape[0])
-    spec = scipy.fft.fft(x.astype(np.float32), n=n_fft, axis=0, workers=-1)      # (n_fft, C)
+    workers = _FFT_WORKERS.get()
+    spec = scipy.fft.fft(x.astype(np.float32), n=n_fft, axis=0, workers=workers)      # (n_fft, C)
     filt = _filter_bank(n_fft, rate_hz, tuple(np.round(scales_s, 12)), w0)     # (n_fft, S)
-    w = scipy.fft.ifft(spec[:, None, :] * filt[:, :, None], axis=0, workers=-1)[pad:pad + t_count]
+    w = scipy.fft.ifft(spec[:, None, :] * filt[:, :, None], axis=0, workers=workers)[pad:pad + t_count]
     return (w.real ** 2 + w.imag ** 2).sum(axis=2, dtype=np.float64)
 
 

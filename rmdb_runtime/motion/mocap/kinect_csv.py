@@ -29,6 +29,36 @@ class KinectCsv:
 def read_kinect_csv(path: str | Path, n_joints: int) -> KinectCsv:
     path = Path(path)
     n_cols = 1 + VALUES_PER_JOINT * n_joints
+    a = _parse_fast(path, n_cols)
+    if a is None:
+        a = _parse_checked(path, n_joints, n_cols)
+    times_us = a[:, 0]
+    if np.any(np.diff(times_us) <= 0):
+        k = int(np.flatnonzero(np.diff(times_us) <= 0)[0])
+        raise MocapError(path, "timestamps must increase", k + 2)
+    xyzw = a[:, 1:].reshape(len(a), n_joints, VALUES_PER_JOINT)
+    joints = xyzw[:, :, :3].copy()
+    untracked = ~np.any(a[:, 1:] != 0.0, axis=1)
+    joints[untracked] = np.nan
+    if untracked.all():
+        raise MocapError(path, "no tracked frame (every row is zeros)")
+    return KinectCsv(times_us * 1e-6, joints, str(path))
+
+
+def _parse_fast(path: Path, n_cols: int) -> np.ndarray | None:
+    """numpy's C parser over the whole file (2-3x faster than a row at a time); None when the
+    file is anything but well formed, so the checked parser names the line and the fault."""
+    try:
+        text = path.read_text(encoding="ascii", errors="replace").replace(",", " ")
+        a = np.loadtxt(text.splitlines(), dtype=np.float64, comments=None, ndmin=2)
+    except (ValueError, OSError):
+        return None
+    if a.size == 0 or a.shape[1] != n_cols or not np.isfinite(a).all():
+        return None
+    return a
+
+
+def _parse_checked(path: Path, n_joints: int, n_cols: int) -> np.ndarray:
     rows = []
     with open(path, "r", encoding="ascii", errors="replace") as fh:
         for line_no, line in enumerate(fh, start=1):
@@ -48,18 +78,7 @@ def read_kinect_csv(path: str | Path, n_joints: int) -> KinectCsv:
             rows.append(row)
     if not rows:
         raise MocapError(path, "empty file")
-    a = np.asarray(rows)
-    times_us = a[:, 0]
-    if np.any(np.diff(times_us) <= 0):
-        k = int(np.flatnonzero(np.diff(times_us) <= 0)[0])
-        raise MocapError(path, "timestamps must increase", k + 2)
-    xyzw = a[:, 1:].reshape(len(a), n_joints, VALUES_PER_JOINT)
-    joints = xyzw[:, :, :3].copy()
-    untracked = ~np.any(a[:, 1:] != 0.0, axis=1)
-    joints[untracked] = np.nan
-    if untracked.all():
-        raise MocapError(path, "no tracked frame (every row is zeros)")
-    return KinectCsv(times_us * 1e-6, joints, str(path))
+    return np.asarray(rows)
 
 
 def read_tagstream(path: str | Path) -> list[tuple[float, str]]:

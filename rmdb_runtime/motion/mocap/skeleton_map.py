@@ -4,6 +4,7 @@ the subject frame, and which markers pair with the robot's for registration (app
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -55,6 +56,14 @@ def load_skeleton_map(name_or_path: str | Path) -> SkeletonMap:
     if not path.exists():
         known = ", ".join(sorted(p.stem for p in SKELETON_DIR.glob("*.yaml")))
         raise MocapError(path, f"no such skeleton mapping (shipped: {known})")
+    st = path.stat()
+    return _parse_map(path, st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=32)
+def _parse_map(path: Path, _mtime_ns: int, _size: int) -> SkeletonMap:
+    """One mapping file, parsed once per version of it (YAML parsing cost as much as reading
+    a Kinect capture, and every capture file of a directory names the same mapping)."""
     doc = read_yaml(path, "skeleton mapping", MocapError)
     if not isinstance(doc, dict):
         raise MocapError(path, "a skeleton mapping is a YAML mapping")
@@ -98,12 +107,17 @@ def load_skeleton_map(name_or_path: str | Path) -> SkeletonMap:
         raise MocapError(path, "key 'unit_m' must be a positive number")
     return SkeletonMap(
         name=str(doc.get("name", path.stem)), path=str(path), unit_m=float(unit),
-        axis_sign=np.array(sign), axis_index=np.array(index),
+        axis_sign=_frozen(np.array(sign)), axis_index=_frozen(np.array(index)),
         subsets={s: tuple(map(str, subsets[s])) for s in SUBSETS},
         end_effectors=tuple(map(str, effectors)), registration=registration,
         columns=tuple(map(str, doc.get("columns", ()))),
         retarget=_retarget_section(path, doc.get("retarget")),
     )
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.setflags(write=False)          # one parsed mapping is shared by every capture that names it
+    return a
 
 
 def _retarget_section(path, section) -> dict:
