@@ -253,3 +253,37 @@ def test_a_truncated_c3d_is_refused_naming_the_file_and_the_frames_found_and_dec
     cut_path.write_bytes(data[:cut(len(data))])
     with pytest.raises(MocapError, match=r"cut\.c3d: truncated: \d+ of the 938 frames its header declares"):
         read_c3d(cut_path)
+
+
+@pytest.mark.data
+def test_kinect_csv_fast_parser_reads_what_the_checked_one_reads_and_faults_still_name_the_line(shared_data, tmp_path):
+    from rmdb_runtime.motion.mocap import kinect_csv
+
+    text = (shared_data / KINECT).read_text()
+    n_cols = 1 + kinect_csv.VALUES_PER_JOINT * 20
+    fast = kinect_csv._parse_fast(shared_data / KINECT, n_cols)
+    checked = kinect_csv._parse_checked(shared_data / KINECT, 20, n_cols)
+    assert fast is not None and np.array_equal(fast, checked)          # every value, bit for bit
+    lines = text.splitlines()
+    for k, (fault, message) in enumerate([("0.1x", r"'0\.1x' is not a number"), ("nan", "NaN or infinite")]):
+        bad = tmp_path / f"bad{k}.csv"
+        parts = lines[4].split()
+        bad.write_text("\n".join(lines[:4] + [" ".join(parts[:-1] + [fault])] + lines[5:]) + "\n")
+        assert kinect_csv._parse_fast(bad, n_cols) is None
+        with pytest.raises(MocapError, match=rf"bad{k}\.csv:5: {message}"):
+            load_capture(bad)
+
+
+def test_a_skeleton_mapping_is_parsed_once_and_again_when_its_file_changes(tmp_path):
+    from rmdb_runtime.motion.mocap.skeleton_map import SKELETON_DIR, load_skeleton_map
+
+    path = tmp_path / "mine.yaml"
+    shutil.copy(SKELETON_DIR / "msrc12-kinect.yaml", path)
+    first = load_skeleton_map(path)
+    assert load_skeleton_map(path) is first                       # the cached parse
+    with pytest.raises(ValueError):
+        first.axis_sign[0] = 5.0                                  # shared, so read-only
+    assert first.unit_m == 1.0
+    path.write_text(path.read_text().replace("unit_m: 1.0", "unit_m: 0.25"))    # another size: a new version
+    changed = load_skeleton_map(path)
+    assert changed is not first and changed.unit_m == 0.25

@@ -193,3 +193,13 @@ def test_vectorised_dtw_is_bit_for_bit_the_frame_by_frame_dp():
         want_cost, want_start, finite = _dtw_frame_by_frame(query, data, valid)
         assert np.array_equal(cost, want_cost)                     # exact, not within a tolerance
         assert np.array_equal(start[finite], want_start[finite]) and finite.any()
+
+
+def test_kmeans_centre_sums_in_one_pass_are_the_per_column_bincounts():
+    from rmdb_runtime.motion.classify import kmeans as km
+
+    rng = np.random.default_rng(5)
+    x = rng.normal(size=(5000, 7)) * np.array([1.0, 10.0, 1e-3, 1e3, 1.0, 2.0, 3.0])
+    labels = rng.integers(0, 6, size=len(x))
+    want = np.stack([np.bincount(labels, weights=x[:, d], minlength=6) for d in range(x.shape[1])], axis=1)
+    assert np.array_equal(km._centre_sums(x, labels, 6), want)      # bit for bit, not within a tolerance
