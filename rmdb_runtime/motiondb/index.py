@@ -315,8 +315,9 @@ def index_bytes(directory: str | Path) -> dict:
 class PersistentIndex:
     """An index directory opened for queries: the model in memory, the arrays memory-mapped."""
 
-    def __init__(self, directory: Path, manifest: dict, index: MotionIndex):
+    def __init__(self, directory: Path, manifest: dict, index: MotionIndex, mapped=()):
         self.directory = directory
+        self.maps = [a.base for a in mapped if isinstance(getattr(a, "base", None), mmap.mmap)]
         self.manifest = manifest
         self.index = index
         self.method = manifest["method"]
@@ -326,7 +327,17 @@ class PersistentIndex:
         self.recordings = manifest["recordings"]
 
     def query(self, qfeat: np.ndarray, top: int | None = None, allowed=None, exclude=None):
-        return self.index.query(qfeat, allowed, top=top, exclude=exclude)
+        try:
+            return self.index.query(qfeat, allowed, top=top, exclude=exclude)
+        finally:
+            self.release_pages()
+
+    def release_pages(self) -> None:
+        """The mapped pages a query touched (DP features of the spans it refined, window meta)
+        leave this process; they stay in the page cache. So a query process holds one query's
+        pages, not the union over every query it answered."""
+        for mm in self.maps:
+            mm.madvise(mmap.MADV_DONTNEED)
 
     def sources(self) -> list[str]:
         return [r["file"] for r in self.recordings]
@@ -472,4 +483,5 @@ def open_index(directory: str | Path, resident_rows_mb: float = RESIDENT_ROWS_MB
         idx.row_release_ = mapped.release
         idx.row_read_ = mapped.read
         idx.row_chunk_ = max(1, int(ROW_CHUNK_MB * 2 ** 20 // mapped.row_bytes))
-    return PersistentIndex(directory, manifest, idx)
+    # rows stay: small ones are scanned whole by every query, large ones are read in chunks
+    return PersistentIndex(directory, manifest, idx, [arrays[k] for k in ("dp", "valid", "meta") if k in arrays])

@@ -275,7 +275,8 @@ class MotionIndex:
     def _query_windows(self, qfeat, allowed, exclude, need: int | None = None) -> list[Span]:
         cfg = self.cfg
         scores = self._window_scores(qfeat)
-        scores[~allowed[self.meta_[:, 0]]] = -np.inf
+        if not allowed.all():               # else meta's pages are not read (a mapped index)
+            scores[~allowed[self.meta_[:, 0]]] = -np.inf
         if exclude is not None:
             scores[_overlapping(self.meta_, exclude, cfg.max_overlap)] = -np.inf
         cap = self.cfg.max_candidates
