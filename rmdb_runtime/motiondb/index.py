@@ -83,15 +83,17 @@ def _feature_key(kind: str, fmt: str, opts: LoadOptions, feature_cfg: FeatureCon
 
 
 def extract_file(cf: CaptureFile, method: str, feature_cfg: FeatureConfig, cache_dir: Path | None,
-                 opts: LoadOptions = LoadOptions(), fft_threads: int = -1) -> dict:
+                 opts: LoadOptions = LoadOptions(), fft_threads: int = -1, by_file: bool = False) -> dict:
     """One file -> its features (from the content-hash cache when there), valid mask and
-    metadata; {"skipped": reason} when it cannot be read. Runs in a worker process."""
+    metadata; {"skipped": reason} when it cannot be read. Runs in a worker process. With
+    `by_file` and a cache, the arrays stay in the cache file and "cached" names it (a worker
+    then sends back a path, not the arrays)."""
     with fft_workers(fft_threads):
-        return _extract_file(cf, method, feature_cfg, cache_dir, opts)
+        return _extract_file(cf, method, feature_cfg, cache_dir, opts, by_file)
 
 
 def _extract_file(cf: CaptureFile, method: str, feature_cfg: FeatureConfig, cache_dir: Path | None,
-                  opts: LoadOptions) -> dict:
+                  opts: LoadOptions, by_file: bool) -> dict:
     cpu0 = time.process_time()
     try:
         sha = content_hash(cf.path)
@@ -122,9 +124,23 @@ def _extract_file(cf: CaptureFile, method: str, feature_cfg: FeatureConfig, cach
         if cached is not None:         # one file per capture: one fsync, not two
             with atomic_open(cached, "wb") as fh:
                 np.savez(fh, feat=feat, valid=valid)
+    arrays = {"cached": str(cached)} if by_file and cached is not None else {"feat": feat, "valid": valid}
     return {"file": str(cf.path), "fmt": cf.fmt, "sha256": sha, "frames": int(seq.n_frames),
             "rate_hz": float(seq.rate_hz), "skeleton": seq.skeleton, "gesture": gesture, "tags": tags,
-            "feat": feat, "valid": valid, "cache_hit": hit, "cpu_s": time.process_time() - cpu0}
+            **arrays, "cache_hit": hit, "cpu_s": time.process_time() - cpu0}
+
+
+def _read_cached(e: dict) -> dict:
+    """A worker's result whose arrays it left in the cache file: read them (from the page cache,
+    cheaper than pickling some 1 kB per frame through a pipe)."""
+    if "cached" in e:
+        path = e.pop("cached")
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                e["feat"], e["valid"] = z["feat"], z["valid"]
+        except (OSError, ValueError, KeyError) as exc:
+            raise RmdbError(f"{path}: the feature cache entry just written cannot be read ({exc})") from None
+    return e
 
 
 def extract_all(files: list[CaptureFile], method: str, feature_cfg: FeatureConfig, cache_dir: Path | None,
@@ -137,10 +153,10 @@ def extract_all(files: list[CaptureFile], method: str, feature_cfg: FeatureConfi
     # the biggest files first, so no worker is left with a long one at the end
     order = sorted(range(len(files)), key=lambda k: -files[k].path.stat().st_size)
     done = Parallel(n_jobs=jobs, backend="loky")(
-        delayed(extract_file)(files[k], method, feature_cfg, cache_dir, opts, 1) for k in order)
+        delayed(extract_file)(files[k], method, feature_cfg, cache_dir, opts, 1, True) for k in order)
     out = [None] * len(files)
     for k, e in zip(order, done):
-        out[k] = e
+        out[k] = _read_cached(e)
     return out
 
 
