@@ -204,9 +204,10 @@ def intersection_scores(query: np.ndarray, rows: np.ndarray, levels: int, n_bins
     return _intersections(query.astype(np.float32), rows, _level_cols(levels, n_bins), pyramid_weights(levels))
 
 
-@numba.njit(cache=True, nogil=True)
-def _level_scales(query, level_cols, weights):
-    """Eq. 3.9's weight of each level over the query's own total at that level."""
+@numba.njit(cache=True, nogil=True, parallel=True)
+def _intersections_u8(query, rows, level_cols, weights):
+    n = rows.shape[0]
+    out = np.empty(n, dtype=np.float64)
     n_lev = len(weights)
     scale = np.zeros(n_lev)
     for lev in range(n_lev):
@@ -214,28 +215,15 @@ def _level_scales(query, level_cols, weights):
         for i in range(level_cols[lev], level_cols[lev + 1]):
             denom += query[i]
         scale[lev] = weights[lev] / denom if denom > 0 else 0.0
-    return scale
-
-
-@numba.njit(cache=True, nogil=True, inline="always")
-def _score_row(query, row, level_cols, scale):
-    total = 0.0
-    for lev in range(len(scale)):
-        s = np.uint32(0)            # integer sums: exact, in any order
-        for i in range(level_cols[lev], level_cols[lev + 1]):
-            a = query[i]
-            b = row[i]
-            s += np.uint32(a if a < b else b)
-        total += scale[lev] * s
-    return total
-
-
-@numba.njit(cache=True, nogil=True, parallel=True)
-def _intersections_u8(query, rows, level_cols, weights):
-    scale = _level_scales(query, level_cols, weights)
-    out = np.empty(rows.shape[0], dtype=np.float64)
-    for w in numba.prange(rows.shape[0]):
-        out[w] = _score_row(query, rows[w], level_cols, scale)
+    for w in numba.prange(n):
+        m = np.minimum(query, rows[w])          # one vector minimum per window, then level sums
+        total = 0.0
+        for lev in range(n_lev):
+            s = 0
+            for i in range(level_cols[lev], level_cols[lev + 1]):
+                s += m[i]
+            total += scale[lev] * s
+        out[w] = total
     return out
 
 
@@ -245,6 +233,6 @@ def _level_cols(levels: int, n_bins: int) -> np.ndarray:
 
 def intersection_scores_quantised(query: np.ndarray, rows: np.ndarray, levels: int, n_bins: int) -> np.ndarray:
     """Eq. 3.9 on histograms stored as integer shares (uint8 255ths, query and windows alike):
-    exact integer sums of byte minima per level (the float version's scan, at a quarter of the memory)."""
+    one vector minimum of bytes per window (the float version's scan, at a quarter of the memory)."""
     return _intersections_u8(np.ascontiguousarray(query, np.uint8), rows, _level_cols(levels, n_bins),
                              pyramid_weights(levels))
