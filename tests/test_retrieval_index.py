@@ -88,7 +88,7 @@ def test_index_round_trips_and_answers_as_a_fresh_build_does(shared_data, tmp_pa
     assert built["recordings"] == 3 and built["cache_hits"] == 0
     pi = open_index(tmp_path / "idx")
     assert isinstance(pi.index.rows_, np.memmap) and isinstance(pi.index.dp_all_, np.memmap)
-    assert len(pi.maps) == 3      # dp, valid, meta: their touched pages are handed back every RELEASE_EVERY queries
+    assert len(pi.maps) == 3      # dp, valid, meta: their touched pages are handed back after each query
     chunked = open_index(tmp_path / "idx", resident_rows_mb=0.0)    # rows scanned chunk by chunk
     chunked.index.row_chunk_ = 1000
     assert not chunked.index.rows_.flags.writeable and not chunked.index.rows_.flags.owndata

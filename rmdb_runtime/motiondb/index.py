@@ -47,7 +47,6 @@ _GLOBS = {"bvh": ("*.bvh",), "c3d": ("*.c3d",), "kinect": ("*.csv",), "msrc12": 
 _HASH_CHUNK_BYTES = 1 << 20
 RESIDENT_ROWS_MB = 16.0      # window rows above this are scored in chunks whose pages are let go
 ROW_CHUNK_MB = 8.0
-RELEASE_EVERY = 8            # queries between two hand-backs of the mapped pages they touched
 
 
 @dataclass(frozen=True)
@@ -335,7 +334,6 @@ class PersistentIndex:
     def __init__(self, directory: Path, manifest: dict, index: MotionIndex, mapped=()):
         self.directory = directory
         self.maps = [a.base for a in mapped if isinstance(getattr(a, "base", None), mmap.mmap)]
-        self.queries_since_release = 0
         self.manifest = manifest
         self.index = index
         self.method = manifest["method"]
@@ -348,18 +346,15 @@ class PersistentIndex:
         try:
             return self.index.query(qfeat, allowed, top=top, exclude=exclude)
         finally:
-            self.queries_since_release += 1
-            if self.queries_since_release >= RELEASE_EVERY:
-                self.release_pages()
+            self.release_pages()
 
     def release_pages(self) -> None:
-        """The mapped pages the last queries touched (DP features of the spans they refined,
-        window meta) leave this process; they stay in the page cache. So a query process holds
-        at most RELEASE_EVERY queries' pages, not the union over every query it answered
-        (after every query, faulting them back cost a few ms of CPU a query)."""
+        """The mapped pages a query touched (DP features of the spans it refined, window meta)
+        leave this process; they stay in the page cache. So a query process holds one query's
+        pages, not the union over every query it answered: at 7.7 h, releasing every 8 queries
+        instead left 326 MB resident against 276 MB."""
         for mm in self.maps:
             mm.madvise(mmap.MADV_DONTNEED)
-        self.queries_since_release = 0
 
     def sources(self) -> list[str]:
         return [r["file"] for r in self.recordings]
