@@ -72,6 +72,7 @@ def test_index_round_trips_and_answers_as_a_fresh_build_does(shared_data, tmp_pa
     assert built["recordings"] == 3 and built["cache_hits"] == 0
     pi = open_index(tmp_path / "idx")
     assert isinstance(pi.index.rows_, np.memmap) and isinstance(pi.index.dp_all_, np.memmap)
+    assert len(pi.maps) == 3      # dp, valid, meta: their touched pages are handed back after each query
     chunked = open_index(tmp_path / "idx", resident_rows_mb=0.0)    # rows scanned chunk by chunk
     chunked.index.row_chunk_ = 1000
     assert not chunked.index.rows_.flags.writeable and not chunked.index.rows_.flags.owndata
@@ -177,3 +178,13 @@ def test_vectorised_dtw_is_bit_for_bit_the_frame_by_frame_dp():
         want_cost, want_start, finite = _dtw_frame_by_frame(query, data, valid)
         assert np.array_equal(cost, want_cost)                     # exact, not within a tolerance
         assert np.array_equal(start[finite], want_start[finite]) and finite.any()
+
+
+def test_kmeans_centre_sums_in_one_pass_are_the_per_column_bincounts():
+    from rmdb_runtime.motion.classify import kmeans as km
+
+    rng = np.random.default_rng(5)
+    x = rng.normal(size=(5000, 7)) * np.array([1.0, 10.0, 1e-3, 1e3, 1.0, 2.0, 3.0])
+    labels = rng.integers(0, 6, size=len(x))
+    want = np.stack([np.bincount(labels, weights=x[:, d], minlength=6) for d in range(x.shape[1])], axis=1)
+    assert np.array_equal(km._centre_sums(x, labels, 6), want)      # bit for bit, not within a tolerance

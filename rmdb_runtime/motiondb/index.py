@@ -33,10 +33,11 @@ import numpy as np
 
 from ..atomic import atomic_open, atomic_write_text
 from ..errors import MocapError, RmdbError
-from ..motion.classify.bag_of_features import BagOfFeatures, Factor
+from ..motion.classify.bag_of_features import BagOfFeatures, Factor, in_threads
 from ..motion.classify.evaluation import load_msrc12_file
 from ..motion.classify.features import FeatureConfig
 from ..motion.classify.retrieval import METHODS, MotionIndex, RetrievalConfig, describe
+from ..motion.classify.wavelet import fft_workers
 from ..motion.mocap.load import LoadOptions, load_capture, parse_source
 
 INDEX_VERSION = 1
@@ -82,9 +83,17 @@ def _feature_key(kind: str, fmt: str, opts: LoadOptions, feature_cfg: FeatureCon
 
 
 def extract_file(cf: CaptureFile, method: str, feature_cfg: FeatureConfig, cache_dir: Path | None,
-                 opts: LoadOptions = LoadOptions()) -> dict:
+                 opts: LoadOptions = LoadOptions(), fft_threads: int = -1, by_file: bool = False) -> dict:
     """One file -> its features (from the content-hash cache when there), valid mask and
-    metadata; {"skipped": reason} when it cannot be read. Runs in a worker process."""
+    metadata; {"skipped": reason} when it cannot be read. Runs in a worker process. With
+    `by_file` and a cache, the arrays stay in the cache file and "cached" names it (a worker
+    then sends back a path, not the arrays)."""
+    with fft_workers(fft_threads):
+        return _extract_file(cf, method, feature_cfg, cache_dir, opts, by_file)
+
+
+def _extract_file(cf: CaptureFile, method: str, feature_cfg: FeatureConfig, cache_dir: Path | None,
+                  opts: LoadOptions, by_file: bool) -> dict:
     cpu0 = time.process_time()
     try:
         sha = content_hash(cf.path)
@@ -102,23 +111,36 @@ def extract_file(cf: CaptureFile, method: str, feature_cfg: FeatureConfig, cache
     kind = "f" if method in ("bomf", "matchweb-f") else "p"
     key = f"{sha}_{_feature_key(kind, cf.fmt, opts, feature_cfg)}"
     hit = False
-    if cache_dir is not None and (cache_dir / f"{key}.feat.npy").is_file():
+    cached = cache_dir / f"{key}.npz" if cache_dir is not None else None
+    if cached is not None and cached.is_file():
         try:
-            feat = np.load(cache_dir / f"{key}.feat.npy", allow_pickle=False)
-            valid = np.load(cache_dir / f"{key}.valid.npy", allow_pickle=False)
+            with np.load(cached, allow_pickle=False) as z:
+                feat, valid = z["feat"], z["valid"]
             hit = feat.shape[0] == valid.shape[0] == seq.n_frames
-        except (OSError, ValueError):
+        except (OSError, ValueError, KeyError):
             hit = False
     if not hit:
         feat, valid = probe.features(seq)
-        if cache_dir is not None:
-            cache_dir.mkdir(parents=True, exist_ok=True)
-            for suffix, arr in (("feat", feat), ("valid", valid)):
-                with atomic_open(cache_dir / f"{key}.{suffix}.npy", "wb") as fh:
-                    np.save(fh, arr)
+        if cached is not None:         # one file per capture: one fsync, not two
+            with atomic_open(cached, "wb") as fh:
+                np.savez(fh, feat=feat, valid=valid)
+    arrays = {"cached": str(cached)} if by_file and cached is not None else {"feat": feat, "valid": valid}
     return {"file": str(cf.path), "fmt": cf.fmt, "sha256": sha, "frames": int(seq.n_frames),
             "rate_hz": float(seq.rate_hz), "skeleton": seq.skeleton, "gesture": gesture, "tags": tags,
-            "feat": feat, "valid": valid, "cache_hit": hit, "cpu_s": time.process_time() - cpu0}
+            **arrays, "cache_hit": hit, "cpu_s": time.process_time() - cpu0}
+
+
+def _read_cached(e: dict) -> dict:
+    """A worker's result whose arrays it left in the cache file: read them (from the page cache,
+    cheaper than pickling some 1 kB per frame through a pipe)."""
+    if "cached" in e:
+        path = e.pop("cached")
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                e["feat"], e["valid"] = z["feat"], z["valid"]
+        except (OSError, ValueError, KeyError) as exc:
+            raise RmdbError(f"{path}: the feature cache entry just written cannot be read ({exc})") from None
+    return e
 
 
 def extract_all(files: list[CaptureFile], method: str, feature_cfg: FeatureConfig, cache_dir: Path | None,
@@ -128,8 +150,14 @@ def extract_all(files: list[CaptureFile], method: str, feature_cfg: FeatureConfi
         return [extract_file(cf, method, feature_cfg, cache_dir, opts) for cf in files]
     from joblib import Parallel, delayed
 
-    return Parallel(n_jobs=jobs, backend="loky")(
-        delayed(extract_file)(cf, method, feature_cfg, cache_dir, opts) for cf in files)
+    # the biggest files first, so no worker is left with a long one at the end
+    order = sorted(range(len(files)), key=lambda k: -files[k].path.stat().st_size)
+    done = Parallel(n_jobs=jobs, backend="loky")(
+        delayed(extract_file)(files[k], method, feature_cfg, cache_dir, opts, 1, True) for k in order)
+    out = [None] * len(files)
+    for k, e in zip(order, done):
+        out[k] = _read_cached(e)
+    return out
 
 
 # ---- writing -------------------------------------------------------------------------------------
@@ -204,8 +232,8 @@ def build_index(data: str | list[str], out: str | Path, method: str = "bomf", cf
         cfg, feature_cfg = src.cfg, src.feature_cfg
     else:
         idx.bag_ = None
-        idx.fit_model([e["feat"] for e in good])
-    parts = [idx.recording_arrays(e["feat"], e["valid"], e["rate_hz"]) for e in good]
+        idx.fit_model([e["feat"] for e in good], threads=jobs)
+    parts = in_threads(lambda e: idx.recording_arrays(e["feat"], e["valid"], e["rate_hz"]), good, jobs)
     idx.set_arrays(parts, rates.pop())
     t2 = time.perf_counter()
     model = _save_model(out, idx)
@@ -272,7 +300,9 @@ def add_to_index(index_dir: str | Path, data: str, jobs: int | None = None, cach
     idx.set_model(pi.index.mean_, pi.index.std_, pi.index.bag_)
     old = {k: np.asarray(v) for k, v in _index_arrays(pi.index).items()}
     idx.load_arrays(old, pi.rate_hz)
-    idx.set_arrays([idx.recording_arrays(e["feat"], e["valid"], e["rate_hz"]) for e in new], pi.rate_hz, append=True)
+    arrays_of = idx.recording_arrays
+    idx.set_arrays(in_threads(lambda e: arrays_of(e["feat"], e["valid"], e["rate_hz"]), new, jobs),
+                   pi.rate_hz, append=True)
     generation = pi.manifest["generation"] + 1
     arrays = _write_arrays(index_dir, generation, _index_arrays(idx))
     first = len(pi.recordings)
@@ -301,8 +331,9 @@ def index_bytes(directory: str | Path) -> dict:
 class PersistentIndex:
     """An index directory opened for queries: the model in memory, the arrays memory-mapped."""
 
-    def __init__(self, directory: Path, manifest: dict, index: MotionIndex):
+    def __init__(self, directory: Path, manifest: dict, index: MotionIndex, mapped=()):
         self.directory = directory
+        self.maps = [a.base for a in mapped if isinstance(getattr(a, "base", None), mmap.mmap)]
         self.manifest = manifest
         self.index = index
         self.method = manifest["method"]
@@ -312,7 +343,18 @@ class PersistentIndex:
         self.recordings = manifest["recordings"]
 
     def query(self, qfeat: np.ndarray, top: int | None = None, allowed=None, exclude=None):
-        return self.index.query(qfeat, allowed, top=top, exclude=exclude)
+        try:
+            return self.index.query(qfeat, allowed, top=top, exclude=exclude)
+        finally:
+            self.release_pages()
+
+    def release_pages(self) -> None:
+        """The mapped pages a query touched (DP features of the spans it refined, window meta)
+        leave this process; they stay in the page cache. So a query process holds one query's
+        pages, not the union over every query it answered: at 7.7 h, releasing every 8 queries
+        instead left 326 MB resident against 276 MB."""
+        for mm in self.maps:
+            mm.madvise(mmap.MADV_DONTNEED)
 
     def sources(self) -> list[str]:
         return [r["file"] for r in self.recordings]
@@ -348,11 +390,12 @@ class _MappedRows:
             self.mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
         self.array = np.frombuffer(self.mm, dtype=dtype, count=int(np.prod(shape)), offset=self.offset).reshape(shape)
         self.row_bytes = int(shape[1]) * np.dtype(dtype).itemsize
+        self._close = os.close          # still callable while the interpreter tears `os` down
         self.path, self.fd, self.buffer = path, os.open(path, os.O_RDONLY), None
 
     def __del__(self) -> None:
         if getattr(self, "fd", None) is not None:
-            os.close(self.fd)
+            self._close(self.fd)
 
     def read(self, a: int, b: int) -> np.ndarray:
         """Rows [a, b) copied from the page cache into one reused buffer. Scanning the map
@@ -457,4 +500,5 @@ def open_index(directory: str | Path, resident_rows_mb: float = RESIDENT_ROWS_MB
         idx.row_release_ = mapped.release
         idx.row_read_ = mapped.read
         idx.row_chunk_ = max(1, int(ROW_CHUNK_MB * 2 ** 20 // mapped.row_bytes))
-    return PersistentIndex(directory, manifest, idx)
+    # rows stay: small ones are scanned whole by every query, large ones are read in chunks
+    return PersistentIndex(directory, manifest, idx, [arrays[k] for k in ("dp", "valid", "meta") if k in arrays])
