@@ -166,8 +166,23 @@ def test_nobody_is_answered_after_leaving(four_systems):
                 # chosen while they were there; its first setpoint may follow a tick later
                 assert r["selected_s"] <= left[r["speaker"]], (system, r["utterance"])
                 assert r["first_setpoint_s"] <= left[r["speaker"]] + TICK_S + 1e-9, (system, r["utterance"])
-        if system.startswith("UI"):    # lou's thanks wait behind the others' answers until he is gone
-            assert any(r.get("unanswered") == "left" and r["speaker"] == "lou" for r in log), system
+
+
+@pytest.mark.parametrize("system", ["UI+NP", "UI+P"])
+def test_an_uninterruptible_robot_does_not_answer_someone_who_left_while_waiting(tmp_path, system):
+    # lou's thanks wait behind the answer to ann (a point to the exit, ~10 s) until he is gone
+    scenario = tmp_path / "waiting.yaml"
+    scenario.write_text("events:\n"
+                        "  - {t: 0.5, arrive: ann, at: [0.4, 1.2, 1.3]}\n"
+                        "  - {t: 0.6, arrive: lou, at: [-0.4, 1.2, 1.3]}\n"
+                        "  - {t: 3.0, say: 'Where is the exit?', by: ann}\n"
+                        "  - {t: 5.0, say: 'Thank you', by: lou}\n"
+                        "  - {t: 6.0, leave: lou}\n"
+                        "  - {t: 20.0, leave: ann}\n")
+    run_demo(scenario, out_dir=tmp_path / "out", system=system, echo=None, gif=False, charge=False)
+    log = read_log(tmp_path / "out" / "interactions.jsonl")
+    lou = [r for r in log if r["event"] == "utterance" and r["speaker"] == "lou"]
+    assert [r.get("unanswered") for r in lou] == ["left"] and not lou[0]["answered"]
 
 
 def test_speaker_ratio_counts_people_who_never_spoke(tmp_path):
