@@ -373,6 +373,9 @@ def _driver_options(v: _Validator, doc: dict, base: Path, driver: str | None) ->
     return name, {b: v.section(options_class(b), drv.get(b), ("driver", b), base) for b in BACKENDS}
 
 
+FILE_MICROPHONE = "file:"    # speech.device: a WAV played as the microphone
+
+
 def load_config(path: str | os.PathLike | None = None, driver: str | None = None) -> Config:
     """Load and validate a config file (default: the shipped config.yaml)."""
     path = Path(path) if path is not None else DEFAULT_CONFIG
@@ -399,6 +402,11 @@ def load_config(path: str | os.PathLike | None = None, driver: str | None = None
     if s["recording"].rate_hz > s["executor"].rate_hz:       # the stream samples at most once a tick
         raise v.error(("recording", "rate_hz"), f"{s['recording'].rate_hz:g} Hz is above executor.rate_hz "
                                                 f"({s['executor'].rate_hz:g} Hz, the stream's most)")
+    speech = s["speech"]
+    if speech.backend != "text" and speech.device and speech.device.startswith(FILE_MICROPHONE):
+        wav = Path(speech.device[len(FILE_MICROPHONE):])   # read as given, as the listener reads it
+        if not wav.is_file():   # refused now, not by a speech sensor restarting forever
+            raise v.error(("speech", "device"), f"no such WAV file: {wav}")
     rules = s["rules"]
     try:
         load_stop_words(rules.language, rules.stopwords_file)

@@ -159,3 +159,12 @@ def test_the_recogniser_latency_model_loads_partly_given(tmp_path):
     speech = load_config(written_yaml(tmp_path, "speech:\n  virtual_latency:\n    base_s: 0.5\n")).speech
     assert speech.virtual_latency.base_s == 0.5
     assert speech.virtual_latency.latency_s(2.0) == pytest.approx(0.5 + 2.0 * SpeechConfig().virtual_latency.per_speech_s)
+
+
+def test_a_file_microphone_that_does_not_exist_is_refused_at_load(tmp_path):
+    # not a speech sensor restarting forever once the daemon runs
+    bad = written_yaml(tmp_path, "speech:\n  backend: whisper\n  device: file:/nonexistent/visitor.wav\n")
+    with pytest.raises(ConfigError, match=r"bad.yaml:3: key 'speech.device': no such WAV file: /nonexistent/visitor.wav"):
+        load_config(bad)
+    typed = written_yaml(tmp_path, "speech:\n  backend: text\n  device: file:/nonexistent/visitor.wav\n", "typed.yaml")
+    assert load_config(typed).speech.device == "file:/nonexistent/visitor.wav"   # text hears no audio

@@ -17,6 +17,7 @@ import time
 from collections import deque
 from typing import Callable
 
+from ..config import FILE_MICROPHONE
 from .speech import SAMPLE_RATE_HZ, Recognizer, SpeechError, Utterance, read_pcm
 
 log = logging.getLogger("rmdb.speech")
@@ -122,8 +123,8 @@ class SpeechListener:
         stream = None
         feeder = None
         try:
-            if self.device and self.device.startswith("file:"):
-                pcm = read_pcm(self.device[5:])
+            if self.device and self.device.startswith(FILE_MICROPHONE):
+                pcm = read_pcm(self.device[len(FILE_MICROPHONE):])
                 feeder = threading.Thread(target=self._feed_file, args=(pcm, push, stop),
                                           name="speech-file", daemon=True)
                 feeder.start()
