@@ -293,3 +293,9 @@ def test_the_virtual_clock_hands_utterances_over_after_the_configured_latency_mo
             assert latency_s - 1e-9 <= r["response_s"] <= latency_s + 6 * TICK_S
         assert summary["recogniser_latency"] == (overrides.get("speech.virtual_latency")
                                                  or {"fixed_s": overrides["speech.virtual_latency_s"]})
+
+
+@pytest.mark.parametrize("speed", ["-1", "nan", "inf"])
+def test_a_demo_speed_that_is_no_pace_is_refused(speed):
+    bad = rmdb("demo", "--speed", speed, "--no-gif")
+    assert bad.returncode == 2 and "--speed must be a non-negative number" in bad.stderr

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .options import config_path
+from .options import config_path, require_positive
 from .output import EXIT_FAILED, add_json_option, emit_json
 
 SYSTEM_NAMES = ["UI+NP", "I+NP", "UI+P", "I+P"]   # demo.SYSTEMS, without importing the runtime
@@ -16,7 +16,8 @@ FROZEN_HELP = ("simulated time stands still while the daemon computes (determini
 def cmd_demo(args) -> int:
     from ..experiments.demo import run_demo
 
-    speed = args.speed if args.speed and args.speed > 0 else None
+    require_positive(args.speed, "--speed", zero=True)
+    speed = args.speed if args.speed > 0 else None
     summary = run_demo(args.scenario, config_path(args), speed, args.out, args.system, gif=not args.no_gif,
                        charge=not args.frozen)
     if args.json:

@@ -4,12 +4,19 @@ subcommand, negative numbers as values, and which config file a command means.""
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import re
 
 REQUEST_TIMEOUT_S = 10.0     # a daemon that answers nothing in this long is reported as hung
 WAIT_TIMEOUT_S = 120.0       # ... unless the request waits for a gesture or an interaction
 CONFIG_ENV = "RMDB_CONFIG"
+
+
+def require_positive(value: float, option: str, zero: bool = False) -> None:
+    """A usage error unless `value` is a finite number above 0 (or 0 too, with `zero`)."""
+    if not math.isfinite(value) or value < 0 or (value == 0 and not zero):
+        raise UsageError(f"{option} must be a {'non-negative' if zero else 'positive'} number, got {value:g}")
 
 
 class RmdbArgumentParser(argparse.ArgumentParser):

@@ -12,7 +12,7 @@ import time
 
 from ..client import request, watch
 from ..errors import RmdbError
-from .options import UsageError
+from .options import UsageError, require_positive
 from .socket_path import resolve_socket_path
 
 STREAM_TOPICS = ("joints", "gestures", "people", "speech", "ticks", "driver", "utterance", "rule",
@@ -89,11 +89,6 @@ def _ended(ended: list) -> int:
     return 0
 
 
-def _positive(value: float, option: str, zero: bool = False) -> None:
-    if not math.isfinite(value) or value < 0 or (value == 0 and not zero):
-        raise UsageError(f"{option} must be a {'non-negative' if zero else 'positive'} number, got {value:g}")
-
-
 def cmd_record(args) -> int:
     """The stream into an MCAP file until Ctrl-C, SIGTERM, --count or --seconds; a crash or
     a kill -9 loses at most the last chunk (session_file.py)."""
@@ -101,7 +96,7 @@ def cmd_record(args) -> int:
 
     from ..daemon.session_file import SessionWriter
 
-    _positive(args.chunk_s, "--chunk-s")
+    require_positive(args.chunk_s, "--chunk-s")
 
     ended: list = []
     messages = stream_messages(args, ended)
@@ -129,7 +124,7 @@ def _interrupt(signum, frame):
 
 def cmd_replay(args) -> int:
     """Print a recording's messages at their recorded pace (--speed), or serve them (--serve)."""
-    _positive(args.speed, "--speed", zero=True)
+    require_positive(args.speed, "--speed", zero=True)
     topics = topics_option(args.topics)
     if args.recover:
         from ..daemon.session_file import recover_session
