@@ -37,7 +37,6 @@ import asyncio
 import subprocess
 import tempfile
 import time
-import wave
 from pathlib import Path
 
 import numpy as np
@@ -96,12 +95,10 @@ def recording(clips: list[np.ndarray], gap_s: float = GAP_S, seed: int = 0) -> t
 
 def write_wav(x: np.ndarray, path: Path) -> Path:
     from ..atomic import atomic_open
+    from .speech_bench import wav_bytes
 
-    with atomic_open(path, "wb") as fh, wave.open(fh, "wb") as w:
-        w.setnchannels(1)
-        w.setsampwidth(2)
-        w.setframerate(SAMPLE_RATE_HZ)
-        w.writeframes(np.clip(np.round(x), -32768, 32767).astype("<i2").tobytes())
+    with atomic_open(path, "wb") as fh:
+        fh.write(wav_bytes(x, SAMPLE_RATE_HZ))
     return path
 
 

@@ -140,7 +140,8 @@ def degrade(x: np.ndarray, rate_hz: int, snr_db: float | None, rt60_s: float | N
     return y
 
 
-def _wav_bytes(x: np.ndarray, rate_hz: int) -> bytes:
+def wav_bytes(x: np.ndarray, rate_hz: int) -> bytes:
+    """`x` (16-bit sample values, clipped) as a mono WAV file's bytes."""
     buf = io.BytesIO()
     with wave.open(buf, "wb") as w:
         w.setnchannels(1)
@@ -176,7 +177,7 @@ def synthesize_clips(out: Path, conditions=CONDITIONS, sentences: Path = ESPEAK_
                 if c.snr_db is not None or c.rt60_s is not None:
                     x = degrade(x, rate, c.snr_db, c.rt60_s, seed=1000 * ci + si)
                 with atomic_open(wav, "wb") as fh:
-                    fh.write(_wav_bytes(x, rate))
+                    fh.write(wav_bytes(x, rate))
             rows.append(f"{s.id}.wav|{s.text}|{' '.join(s.keywords)}")
         with atomic_open(d / "index.txt", "w") as fh:
             fh.write("\n".join(rows) + "\n")
@@ -471,7 +472,7 @@ def live_recording(clips: list[Clip], out: Path) -> Path:
     x = np.concatenate(parts)
     x = x + rng.standard_normal(len(x)) * LIVE_DITHER
     with atomic_open(out, "wb") as fh:
-        fh.write(_wav_bytes(x, SAMPLE_RATE_HZ))
+        fh.write(wav_bytes(x, SAMPLE_RATE_HZ))
     return out
 
 
