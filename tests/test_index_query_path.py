@@ -36,3 +36,13 @@ def test_window_scan_is_eq39_bit_for_bit(levels, n_bins):
     empty_top[(2 ** levels - 1) * n_bins:] = 0        # a query with an empty finest level scores it 0
     assert np.array_equal(intersection_scores_quantised(empty_top, rows, levels, n_bins),
                           _eq39_on_integer_minima(empty_top, rows, levels, n_bins))
+
+
+def test_query_features_own_their_span_and_not_the_whole_capture():
+    rng = np.random.default_rng(3)
+    seq = wave_recording(rng, 900, [150, 450])
+    idx = MotionIndex("bomf")
+    whole, _ = idx.features(seq)
+    q = idx.query_features(seq, 120, 180)
+    assert q.base is None and q.flags.owndata and q.nbytes == 60 * whole.shape[1] * whole.itemsize
+    assert np.array_equal(q, whole[120:180], equal_nan=True)

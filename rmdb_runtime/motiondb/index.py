@@ -34,7 +34,6 @@ import numpy as np
 from ..atomic import atomic_open, atomic_write_text
 from ..errors import MocapError, RmdbError
 from ..motion.classify.bag_of_features import BagOfFeatures, Factor, in_threads
-from ..motion.classify.evaluation import load_msrc12_file
 from ..motion.classify.features import FeatureConfig
 from ..motion.classify.retrieval import METHODS, MotionIndex, RetrievalConfig, describe
 from ..motion.classify.wavelet import fft_workers
@@ -101,6 +100,8 @@ def _extract_file(cf: CaptureFile, method: str, feature_cfg: FeatureConfig, cach
         if cf.tagged:
             tag_path = next((p for p in cf.path.parent.glob(cf.path.stem + ".*")
                              if p.suffix.lower() == ".tagstream"), None)
+            from ..motion.classify.evaluation import load_msrc12_file   # build only: not a query's 6 MB
+
             rec = load_msrc12_file(cf.path, tag_path, opts)
             seq, gesture, tags = rec.seq, rec.gesture, [int(t) for t in rec.tags]
         else:

@@ -250,9 +250,11 @@ class MotionIndex:
 
     # ---- query ---------------------------------------------------------------------------
     def query_features(self, seq: MarkerSequence, start: int, stop: int) -> np.ndarray:
-        """Features of a span, computed over the whole capture so the wavelets see context."""
+        """Features of a span, computed over the whole capture so the wavelets see context.
+        A copy: a view would keep the whole capture's features alive as long as the query's
+        (21 queries held 42 MB more in the index-scaling bench's query process)."""
         f, _ = self.features(seq)
-        return f[start:stop]
+        return f[start:stop].copy()
 
     def query(self, qfeat: np.ndarray, allowed: np.ndarray | None = None, top: int | None = None,
               exclude: tuple[int, int, int] | None = None) -> list[Span]:
