@@ -46,6 +46,7 @@ _GLOBS = {"bvh": ("*.bvh",), "c3d": ("*.c3d",), "kinect": ("*.csv",), "msrc12": 
 _HASH_CHUNK_BYTES = 1 << 20
 RESIDENT_ROWS_MB = 16.0      # window rows above this are scored in chunks whose pages are let go
 ROW_CHUNK_MB = 8.0
+META_CHUNK_MB = 1.0          # window meta is read in chunks of this (only those holding a candidate)
 
 
 @dataclass(frozen=True)
@@ -376,9 +377,11 @@ def check_index_covers(pi: PersistentIndex, sources: list[str]) -> PersistentInd
     return pi
 
 
-class _MappedRows:
-    """A read-only .npy mapped with our own mmap, so a chunk's pages can be handed back
-    (madvise DONTNEED: the file's pages stay in the page cache, they leave this process)."""
+class _ArrayFile:
+    """A read-only C-ordered .npy (1-D or 2-D) read by pread: what a query reads this way is
+    copied out of the page cache and never mapped, so it does not count in the process's
+    resident memory once the copy is dropped. (Faulting pages of a mapping in maps a whole
+    page-cache folio each: at 7.7 h, refining 200 spans through the map touched 29 MB.)"""
 
     def __init__(self, path: Path):
         with open(path, "rb") as fh:
@@ -386,17 +389,69 @@ class _MappedRows:
             read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
             shape, fortran, dtype = read(fh)
             self.offset = fh.tell()
-            if fortran or len(shape) != 2:
-                raise RmdbError(f"{path}: expected a C-ordered 2-D array, got shape {shape}")
-            self.mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
-        self.array = np.frombuffer(self.mm, dtype=dtype, count=int(np.prod(shape)), offset=self.offset).reshape(shape)
-        self.row_bytes = int(shape[1]) * np.dtype(dtype).itemsize
+        if fortran or len(shape) not in (1, 2):
+            raise RmdbError(f"{path}: expected a C-ordered 1-D or 2-D array, got shape {shape}")
+        self.shape, self.dtype = tuple(shape), np.dtype(dtype)
+        self.row_bytes = int(np.prod(shape[1:], dtype=np.int64)) * self.dtype.itemsize
         self._close = os.close          # still callable while the interpreter tears `os` down
-        self.path, self.fd, self.buffer = path, os.open(path, os.O_RDONLY), None
+        self.path, self.fd = path, os.open(path, os.O_RDONLY)
 
     def __del__(self) -> None:
         if getattr(self, "fd", None) is not None:
             self._close(self.fd)
+
+    def _pread(self, out: np.ndarray, a: int, b: int) -> None:
+        """Rows [a, b) into `out` (a C-contiguous array of exactly those rows)."""
+        view, done, n = memoryview(out.reshape(-1).view(np.uint8)), 0, (b - a) * self.row_bytes
+        while done < n:
+            got = os.preadv(self.fd, [view[done:]], self.offset + a * self.row_bytes + done)
+            if got <= 0:
+                raise RmdbError(f"{self.path}: rows {a}..{b} end early (file truncated?)")
+            done += got
+
+    def ranges(self, starts: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+        """Rows [start, start + length) of every range, back to back, in one new array."""
+        out = np.empty((int(np.sum(lengths)),) + self.shape[1:], self.dtype)
+        at = 0
+        for a, n in zip(starts.tolist(), lengths.tolist()):
+            self._pread(out[at:at + n], a, a + n)
+            at += n
+        return out
+
+    def take(self, indices: np.ndarray, chunk_rows: int) -> np.ndarray:
+        """Rows at `indices` (any order): the file read in chunks of `chunk_rows`, only the
+        chunks holding one of them, and those rows picked out."""
+        out = np.empty((len(indices),) + self.shape[1:], self.dtype)
+        if len(indices) == 0:
+            return out
+        by_row = np.argsort(indices, kind="stable")
+        sorted_rows = indices[by_row]
+        buf = np.empty((chunk_rows,) + self.shape[1:], self.dtype)
+        lo = 0
+        while lo < len(sorted_rows):
+            a = int(sorted_rows[lo])
+            b = min(self.shape[0], a + chunk_rows)
+            hi = int(np.searchsorted(sorted_rows, b))
+            self._pread(buf[:b - a], a, b)
+            out[by_row[lo:hi]] = buf[sorted_rows[lo:hi] - a]
+            lo = hi
+        return out
+
+
+class _MappedRows(_ArrayFile):
+    """The window rows: mapped (the array the index holds) and read in chunks by pread into
+    one reused buffer; `release` hands a chunk's mapped pages back (madvise DONTNEED: the
+    file's pages stay in the page cache, they leave this process)."""
+
+    def __init__(self, path: Path):
+        super().__init__(path)
+        if len(self.shape) != 2:
+            raise RmdbError(f"{path}: expected a C-ordered 2-D array, got shape {self.shape}")
+        with open(path, "rb") as fh:
+            self.mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
+        self.array = np.frombuffer(self.mm, dtype=self.dtype, count=int(np.prod(self.shape)),
+                                   offset=self.offset).reshape(self.shape)
+        self.buffer = None
 
     def read(self, a: int, b: int) -> np.ndarray:
         """Rows [a, b) copied from the page cache into one reused buffer. Scanning the map
@@ -405,13 +460,9 @@ class _MappedRows:
         n = (b - a) * self.row_bytes
         if self.buffer is None or self.buffer.nbytes < n:
             self.buffer = np.empty(n, np.uint8)
-        view, done = memoryview(self.buffer)[:n], 0
-        while done < n:
-            got = os.preadv(self.fd, [view[done:]], self.offset + a * self.row_bytes + done)
-            if got <= 0:
-                raise RmdbError(f"{self.path}: rows {a}..{b} end early (file truncated?)")
-            done += got
-        return self.buffer[:n].view(self.array.dtype).reshape(b - a, self.array.shape[1])
+        out = self.buffer[:n].view(self.dtype).reshape(b - a, self.shape[1])
+        self._pread(out, a, b)
+        return out
 
     def release(self, a: int, b: int) -> None:
         start = self.offset + a * self.row_bytes
@@ -501,5 +552,15 @@ def open_index(directory: str | Path, resident_rows_mb: float = RESIDENT_ROWS_MB
         idx.row_release_ = mapped.release
         idx.row_read_ = mapped.read
         idx.row_chunk_ = max(1, int(ROW_CHUNK_MB * 2 ** 20 // mapped.row_bytes))
+    # what a query reads of the DP features and window meta is copied, not faulted in
+    try:
+        dp, valid = _ArrayFile(directory / names["dp"]), _ArrayFile(directory / names["valid"])
+        idx.dp_ranges_, idx.valid_ranges_ = dp.ranges, valid.ranges
+        if "meta" in arrays:
+            meta = _ArrayFile(directory / names["meta"])
+            chunk = max(1, int(META_CHUNK_MB * 2 ** 20 // meta.row_bytes))
+            idx.meta_take_ = lambda rows: meta.take(rows, chunk)
+    except OSError as exc:
+        raise RmdbError(f"{directory}: {exc}") from None
     # rows stay: small ones are scanned whole by every query, large ones are read in chunks
     return PersistentIndex(directory, manifest, idx, [arrays[k] for k in ("dp", "valid", "meta") if k in arrays])

@@ -288,9 +288,9 @@ class MotionIndex:
         else:
             order = np.argsort(-scores, kind="stable")
         order = order[np.isfinite(scores[order])]
-        keep = _suppress(order, self.meta_, self.n_recordings, cfg.max_overlap, limit=need)
-        spans = [Span(int(self.meta_[i, 0]), int(self.meta_[i, 1]), int(self.meta_[i, 2]), float(scores[i]))
-                 for i in keep]
+        meta = self._meta_rows(order)          # the candidates' (recording, start, stop), in order
+        keep = _suppress(np.arange(len(order)), meta, self.n_recordings, cfg.max_overlap, limit=need)
+        spans = [Span(int(meta[j, 0]), int(meta[j, 1]), int(meta[j, 2]), float(scores[order[j]])) for j in keep]
         if self.method == "bomf" and cfg.refine:
             spans = self._refine(qfeat, spans)
         return spans
@@ -315,6 +315,35 @@ class MotionIndex:
                 release(a, b)
         return out
 
+    def _meta_rows(self, order: np.ndarray) -> np.ndarray:
+        """meta_[order]; a persistent index reads those rows with `meta_take_` (a copy)."""
+        take = getattr(self, "meta_take_", None)
+        return take(order) if take is not None else self.meta_[order]
+
+    def _frame_ranges(self, starts: np.ndarray, lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """DP features and valid masks of frames [start, start + length) of every range, back to
+        back; a persistent index reads them with `dp_ranges_` / `valid_ranges_` (copies)."""
+        read_dp, read_valid = getattr(self, "dp_ranges_", None), getattr(self, "valid_ranges_", None)
+        if read_dp is not None:
+            return read_dp(starts, lengths), read_valid(starts, lengths)
+        pick = np.concatenate([np.arange(a, a + n) for a, n in zip(starts, lengths)])
+        return self.dp_all_[pick], self.valid_all_[pick]
+
+    def _refine_regions(self, q, rows: np.ndarray, margin: int, min_len: int) -> np.ndarray:
+        """refine_spans on just the frames each row's DP may use (its window and `margin`), as
+        ranges of their own: the same frames, the same costs bit for bit, and a query reads
+        those frames, not the whole DP array. -> (k, 3) start, stop, cost in recording frames."""
+        rec, start, stop = rows[:, 0], rows[:, 1], rows[:, 2]
+        a = np.maximum(0, start - margin)
+        lengths = np.minimum(self.rec_len_[rec], stop + margin) - a
+        dp, valid = self._frame_ranges(self.rec_offset_[rec] + a, lengths)
+        offsets = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.int64)
+        local = np.column_stack([np.arange(len(rows)), start - a, stop - a]).astype(np.int64)
+        res = refine_spans(q, dp, valid, offsets, lengths.astype(np.int64), local, margin, min_len,
+                           self.cfg.refine_min_inside)
+        res[:, :2] += a[:, None]
+        return res
+
     def _refine(self, qfeat, spans: list[Span]) -> list[Span]:
         """Coarse-to-fine (3.4.2): the histograms limit the search to the best `refine_top`
         windows; DP matching then fits each one's boundaries and, with `rerank`, its cost
@@ -326,8 +355,7 @@ class MotionIndex:
         min_len = max(2, int(self.cfg.min_match_share * len(q)))
         head = spans[:self.cfg.refine_top]
         rows = np.array([(s.recording, s.start, s.stop) for s in head], dtype=np.int64)
-        res = refine_spans(q, self.dp_all_, self.valid_all_, self.rec_offset_, self.rec_len_,
-                           rows, margin, min_len, self.cfg.refine_min_inside)
+        res = self._refine_regions(q, rows, margin, min_len)
         refined = [Span(s.recording, int(a), int(b), s.score if not self.cfg.rerank else -float(c))
                    for s, (a, b, c) in zip(head, res)]
         if self.cfg.rerank:
@@ -353,12 +381,9 @@ class MotionIndex:
         margin = int(round(self.cfg.expand_margin_s * self.rate_hz_))
         costs = [np.array([-s.score for s in refined])]
         for s in refined[:self.cfg.expand]:
-            off = self.rec_offset_[s.recording]
-            q = np.ascontiguousarray(self.dp_all_[off + s.start:off + s.stop])
+            q, _ = self._frame_ranges(np.array([self.rec_offset_[s.recording] + s.start]), np.array([s.stop - s.start]))
             min_len = max(2, int(self.cfg.min_match_share * len(q)))
-            res = refine_spans(q, self.dp_all_, self.valid_all_, self.rec_offset_, self.rec_len_,
-                               rows, margin, min_len, self.cfg.refine_min_inside)
-            costs.append(res[:, 2])
+            costs.append(self._refine_regions(np.ascontiguousarray(q), rows, margin, min_len)[:, 2])
         c = np.vstack(costs)
         with np.errstate(invalid="ignore"):
             fused = np.nanmean(np.where(np.isfinite(c), c, np.nan), axis=0)
