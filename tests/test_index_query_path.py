@@ -1,13 +1,19 @@
-"""The persistent index's query path: the window scan gives eq. 3.9 bit for bit, and what a
-query keeps is its own span, not the capture it was cut from."""
+"""The persistent index's query path: the window scan gives eq. 3.9 bit for bit, what a query
+keeps is its own span, not the capture it was cut from, and a query reads the DP features and
+window meta it needs by copy, so none of their mapped pages stay in the process."""
+
+import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from rmdb_runtime.motion.classify.bag_of_features import intersection_scores_quantised, pyramid_weights
+from rmdb_runtime.motion.classify.evaluation import load_msrc12, query_span
 from rmdb_runtime.motion.classify.retrieval import MotionIndex
+from rmdb_runtime.motiondb.index import build_index, open_index
 
-from synthetic_motion import wave_recording
+from synthetic_motion import RATE_HZ, wave_recording
 
 
 def _eq39_on_integer_minima(query: np.ndarray, rows: np.ndarray, levels: int, n_bins: int) -> np.ndarray:
@@ -46,3 +52,35 @@ def test_query_features_own_their_span_and_not_the_whole_capture():
     q = idx.query_features(seq, 120, 180)
     assert q.base is None and q.flags.owndata and q.nbytes == 60 * whole.shape[1] * whole.itemsize
     assert np.array_equal(q, whole[120:180], equal_nan=True)
+
+
+def _mapped_kb(path: Path) -> int:
+    """Resident kB of this process's mappings of `path` (/proc/self/smaps)."""
+    total, inside = 0, False
+    for line in open("/proc/self/smaps"):
+        head = line.split()
+        if head and "-" in head[0] and len(head) >= 5:          # a mapping's first line
+            inside = len(head) >= 6 and head[-1] == str(path)
+        elif inside and head[0] == "Rss:":
+            total += int(head[1])
+    return total
+
+
+@pytest.mark.data
+def test_a_query_leaves_no_mapped_dp_or_meta_pages_resident(shared_data, tmp_path):
+    d = tmp_path / "two"
+    d.mkdir()
+    for stem in ("P1_2_7_p08", "P1_2_1_p08"):
+        for ext in (".csv", ".tagstream"):
+            shutil.copy(shared_data / "msrc12" / f"{stem}{ext}", d)
+    build_index(f"msrc12:{d}", tmp_path / "idx", jobs=1)
+    pi = open_index(tmp_path / "idx")
+    names = pi.manifest["arrays"]
+    recs, _ = load_msrc12(d)
+    fresh = MotionIndex("bomf").build([r.seq for r in recs])
+    pi.release_pages()
+    for k in (1, 3):
+        q = fresh.query_features(recs[0].seq, *query_span(recs[0].tags, k, RATE_HZ, recs[0].seq.n_frames))
+        assert pi.index.query(q, top=10) == fresh.query(q, top=10)     # not pi.query: no madvise after it
+        for key in ("dp", "valid", "meta"):
+            assert _mapped_kb((tmp_path / "idx" / names[key]).resolve()) == 0, key
