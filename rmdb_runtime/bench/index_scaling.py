@@ -6,7 +6,9 @@ is loaded and its features extracted, none is a cache hit). Per size: a cold bui
 feature cache, `jobs` worker processes) with its wall and CPU time, the index's size on disk,
 and, in a fresh query process, the first query (numba's start-up included), the p50 / p95 of
 the next ones (wall, and CPU time: on a shared machine the wall time is mostly waiting for a
-core) and the process's resident memory (VmRSS after the queries, VmHWM its peak).
+core) and the process's resident memory (VmRSS after the queries, VmHWM its peak, and
+VmRSS split into anonymous memory and mapped files: numpy's, numba's and LLVM's libraries are
+most of the latter), with the load average as the queries started.
 Replicated data lives in a temporary directory and is removed afterwards.
 """
 
@@ -68,7 +70,8 @@ kb = lambda key: int(status[key].split()[0])
 print(json.dumps({"first_ms": ms[0], "p50_ms": float(np.percentile(ms[1:], 50)),
                   "p95_ms": float(np.percentile(ms[1:], 95)),
                   "cpu_p50_ms": float(np.percentile(cpu[1:], 50)), "rss_mb": kb("VmRSS") / 1024,
-                  "peak_rss_mb": kb("VmHWM") / 1024}))
+                  "peak_rss_mb": kb("VmHWM") / 1024, "rss_anon_mb": kb("RssAnon") / 1024,
+                  "rss_file_mb": kb("RssFile") / 1024}))
 """
 
 
@@ -98,6 +101,7 @@ def run(data: str | Path, factors=(1, 2, 4, 8), jobs: int = 2, keep: str | None 
             wall, cpu = time.perf_counter() - t0, _cpu_s() - cpu0
             built = json.loads(out.stdout)
             files = [str(p) for p in sorted(data_dir.glob("*_copy0.csv"))[:7]]
+            load = os.getloadavg()[0]
             q = subprocess.run([sys.executable, "-c", _QUERY_SCRIPT, str(index_dir), json.dumps(files), str(QUERIES)],
                                capture_output=True, text=True, env=env, check=True)
             rows.append({"factor": factor, "hours": built["hours"], "frames": built["frames"],
@@ -107,7 +111,7 @@ def run(data: str | Path, factors=(1, 2, 4, 8), jobs: int = 2, keep: str | None 
                          "build_cpu_s_features_and_index": built["cpu_s"],
                          "index_mb": built["bytes"]["query_arrays"] / 2 ** 20,
                          "feature_cache_mb": built["bytes"]["feature_cache"] / 2 ** 20,
-                         **{f"query_{k}": v for k, v in json.loads(q.stdout).items()}})
+                         **{f"query_{k}": v for k, v in json.loads(q.stdout).items()}, "query_load_1min": load})
             print(json.dumps(rows[-1]), file=sys.stderr, flush=True)
             if not keep:
                 shutil.rmtree(data_dir, ignore_errors=True)
