@@ -282,11 +282,13 @@ class MotionIndex:
         if exclude is not None:
             scores[_overlapping(self.meta_, exclude, cfg.max_overlap)] = -np.inf
         cap = self.cfg.max_candidates
-        if cap and len(scores) > cap:   # only the best windows can survive suppression anyway
-            top = np.argpartition(-scores, cap)[:cap]
-            order = top[np.argsort(-scores[top], kind="stable")]
+        cost = np.negative(scores, out=scores)      # in place: no second array over every window
+        if cap and len(cost) > cap:     # only the best windows can survive suppression anyway
+            top = np.argpartition(cost, cap)[:cap]
+            order = top[np.argsort(cost[top], kind="stable")]
         else:
-            order = np.argsort(-scores, kind="stable")
+            order = np.argsort(cost, kind="stable")
+        scores = np.negative(cost, out=cost)        # negation is exact: the scores as they were
         order = order[np.isfinite(scores[order])]
         meta = self._meta_rows(order)          # the candidates' (recording, start, stop), in order
         keep = _suppress(np.arange(len(order)), meta, self.n_recordings, cfg.max_overlap, limit=need)
