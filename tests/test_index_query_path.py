@@ -11,7 +11,8 @@ import pytest
 from rmdb_runtime.motion.classify.bag_of_features import intersection_scores_quantised, pyramid_weights
 from rmdb_runtime.motion.classify.evaluation import load_msrc12, query_span
 from rmdb_runtime.motion.classify.retrieval import MotionIndex
-from rmdb_runtime.motiondb.index import build_index, open_index
+from rmdb_runtime.errors import RmdbError
+from rmdb_runtime.motiondb.index import _ArrayFile, build_index, open_index
 
 from synthetic_motion import RATE_HZ, wave_recording
 
@@ -84,3 +85,21 @@ def test_a_query_leaves_no_mapped_dp_or_meta_pages_resident(shared_data, tmp_pat
         assert pi.index.query(q, top=10) == fresh.query(q, top=10)     # not pi.query: no madvise after it
         for key in ("dp", "valid", "meta"):
             assert _mapped_kb((tmp_path / "idx" / names[key]).resolve()) == 0, key
+
+
+@pytest.mark.parametrize("dtype, width", [(np.int64, 3), (np.float32, 21), (bool, None)])
+def test_array_file_reads_what_numpy_loads(tmp_path, dtype, width):
+    rng = np.random.default_rng(7)
+    shape = (1003,) if width is None else (1003, width)
+    arr = (rng.random(shape) > 0.5) if dtype is bool else (rng.random(shape) * 1e6).astype(dtype)
+    np.save(tmp_path / "a.npy", arr)
+    f = _ArrayFile(tmp_path / "a.npy")
+    rows = rng.choice(len(arr), 300, replace=False)               # any order, several chunks
+    assert np.array_equal(f.take(rows, chunk_rows=17), arr[rows])
+    assert f.take(rows[:0], chunk_rows=17).shape == (0,) + arr.shape[1:]
+    starts, lengths = np.array([0, 990, 400, 400]), np.array([5, 13, 0, 60])
+    assert np.array_equal(f.ranges(starts, lengths), np.concatenate([arr[a:a + n] for a, n in zip(starts, lengths)]))
+    with open(tmp_path / "a.npy", "r+b") as fh:                   # a truncated file is named
+        fh.truncate(fh.seek(0, 2) - 64)
+    with pytest.raises(RmdbError, match="a.npy: rows .* end early"):
+        f.ranges(np.array([990]), np.array([13]))
