@@ -15,8 +15,9 @@ Layout of an index directory:
 The model (normalisation and codebooks) is fitted on the data of the first build, or taken
 from another index (`model_from`); `add` indexes new files with the stored model, so adding a
 file gives the same arrays as building from all the files with that model. A query loads
-nothing but the manifest and the model: the arrays are memory-mapped, so resident memory is the
-pages a query touches (every histogram row, and the DP features of the spans it refines).
+nothing but the manifest and the model: the arrays are memory-mapped, and what a query reads of
+them (window rows chunk by chunk, its candidates' meta, the DP frames of the spans it refines)
+is copied out of the page cache by pread, so its resident memory is those copies, not the maps.
 """
 
 from __future__ import annotations
@@ -351,10 +352,10 @@ class PersistentIndex:
             self.release_pages()
 
     def release_pages(self) -> None:
-        """The mapped pages a query touched (DP features of the spans it refined, window meta)
-        leave this process; they stay in the page cache. So a query process holds one query's
-        pages, not the union over every query it answered: at 7.7 h, releasing every 8 queries
-        instead left 326 MB resident against 276 MB."""
+        """The mapped pages a query touched leave this process; they stay in the page cache.
+        A query reads by copy, so these are what `allowed` and `exclude` read of the window
+        meta (its whole recording column) and small rows scanned in place: a query process
+        holds one query's pages, not the union over every query it answered."""
         for mm in self.maps:
             mm.madvise(mmap.MADV_DONTNEED)
 
