@@ -62,6 +62,9 @@ class ExecutorConfig:
     blend_frames: int = setting(10, "m of the Motion Graph blend (eq. 3.11-3.12) on interrupt", min=0)
     handback_s: float = setting(0.5, "a layer that lets go of a DOF hands it back over this time", gt=0.0)
     shutdown_ease_s: float = setting(2.0, "minimum time to ease to neutral on SIGTERM/SIGINT", min=0.0)
+    shutdown_link_wait_s: float = setting(5.0, "at shutdown, how long the ease to neutral waits for "
+                                               "a lost driver link to return before it leaves the "
+                                               "robot holding its last frame", min=0.0)
     interruptible: bool = setting(True, "false: a new gesture waits for the current one")
     layers: tuple[str, ...] = setting(LAYER_NAMES, "low to high priority where masks overlap",
                                       item="a layer name", check=_layers_check)

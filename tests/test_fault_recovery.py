@@ -8,6 +8,7 @@ every frame within the per-tick velocity limit of the one before it, across the 
 
 import time
 
+import numpy as np
 import pytest
 
 from rmdb_runtime.bench.realclock_soak import FarEnd
@@ -79,3 +80,72 @@ def test_a_killed_socat_leaves_no_link_to_a_pts_number_another_pty_may_get(tmp_p
         pair.kill()
         assert not (tmp_path / "ttyA").is_symlink() and not (tmp_path / "ttyB").is_symlink()
         assert pair.far_path() is None
+
+
+def _clamped_ticks_at_exit(log: str) -> int:
+    """The executor's clamp count from the daemon's last log line ("stopped after ...")."""
+    import re
+
+    found = re.findall(r"stopped after \d+ ticks \(\d+ missed, (\d+) clamped\)", log)
+    assert found, f"no final stats line in the daemon log:\n{log[-2000:]}"
+    return int(found[-1])
+
+
+def test_sigterm_during_a_serial_outage_eases_to_neutral_from_the_robots_pose_unclamped(
+        robot, socat_pair, real_daemon):
+    """SIGTERM while socat is down: the shutdown ease waits for the link and, once it is
+    back, starts from the frame the robot last received; no frame is clamped and the robot
+    ends at neutral (a lab found ~50 clamped frames: the ease had run on while nothing was
+    sent, and the reconnection dropped the robot behind it)."""
+    a, b, restart, kill = socat_pair
+    cmap = load_channel_map(DEFAULT_CHANNEL_MAP, robot)
+    far = FarEnd(b, robot, cmap, RATE_HZ)
+    far.start()
+    d = real_daemon(**{"driver.name": "serial", "driver.serial.url": str(a),
+                       "driver.serial.reconnect_initial_s": 0.05, "driver.serial.reconnect_max_s": 0.2})
+    assert d.request("gesture", {"name": "SPREAD_BOTH"})["ok"]
+    time.sleep(0.8)
+    kill()                                                  # the adapter is pulled mid-gesture
+    time.sleep(0.3)
+    held = d.status()
+    d.proc.send_signal(15)                                  # SIGTERM while the link is down
+    time.sleep(1.0)
+    restart()
+    code = d.proc.wait(30)
+    time.sleep(0.2)
+    far.stop.set()
+    far.join(2)
+    log = d.log()
+
+    assert held["executor"]["faulted"], held["driver"]
+    assert code == 0, log[-2000:]
+    assert _clamped_ticks_at_exit(log) == 0, log[-3000:]
+    assert far.connections >= 2, far.frames_by_connection
+    assert far.out_of_limits == 0 and far.over_velocity == 0, far.report()["worst_events"]
+    assert far.over_velocity_across_gap == 0, far.report()["reconnections"]
+    # the ease ran on the robot after the link came back, and ended at neutral
+    assert far.frames_by_connection[-1] > 30, far.frames_by_connection
+    assert np.abs(far._last - robot.neutral).max() < 2 * cmap.resolution.max(), far._last
+
+
+def test_sigterm_during_a_serial_outage_that_never_ends_exits_after_the_link_wait(
+        robot, socat_pair, real_daemon):
+    """The ease waits for a lost link only `executor.shutdown_link_wait_s`: with the adapter
+    gone for good the daemon still ends, cleanly, leaving the robot holding its last frame."""
+    a, b, restart, kill = socat_pair
+    wait_s = 1.0
+    d = real_daemon(**{"driver.name": "serial", "driver.serial.url": str(a),
+                       "driver.serial.reconnect_initial_s": 0.05, "driver.serial.reconnect_max_s": 0.2,
+                       "executor.shutdown_link_wait_s": wait_s})
+    assert d.request("gesture", {"name": "SPREAD_BOTH"})["ok"]
+    time.sleep(0.5)
+    kill()
+    time.sleep(0.3)
+    t0 = time.monotonic()
+    d.proc.send_signal(15)
+    code = d.proc.wait(30)
+    took_s = time.monotonic() - t0
+    log = d.log()
+    assert code == 0, log[-2000:]
+    assert "the ease is abandoned" in log, log[-2000:]
+    assert wait_s <= took_s < wait_s + 10.0, took_s

@@ -265,6 +265,7 @@ class Executor:
         self._base_path: np.ndarray | None = None  # frames easing the base pose
         self._base_k = 0
         self._base_done: asyncio.Future | None = None
+        self._base_waiting_since_s: float | None = None  # the base ease waits for the link
         self._last_clamp_log = -np.inf
         self._driver_state = None
         self.reconnections = 0  # driver faults recovered: each resumed from the robot's state
@@ -347,9 +348,7 @@ class Executor:
         if operator:
             self.operator_hold = reason
         self._clear_layers("stopped")
-        if self._base_done is not None and not self._base_done.done():
-            self._base_done.set_result("stopped")
-        self._base_path = None
+        self._end_base("stopped")
         self._base_from = self.position.copy()
         self.velocity[:] = 0.0
         self.holding, self.hold_reason = True, self._hold_text(reason)
@@ -378,7 +377,11 @@ class Executor:
         return True
 
     async def ease_to_neutral(self, min_duration_s: float | None = None) -> str:
-        """Let go of every layer and ease the whole robot to its neutral pose (min-jerk)."""
+        """Let go of every layer and ease the whole robot to its neutral pose (min-jerk), from
+        the frame the robot last received. The ease advances only on frames that reach the
+        robot: while the driver link is down it waits (ending "link down" after
+        `shutdown_link_wait_s`: the robot holds its last frame), and when the link returns it
+        starts again from the robot's state, so no frame of it needs clamping."""
         self._clear_layers("cancelled")
         self.holding, self.hold_reason, self.hold_sticky = False, None, False
         self.operator_hold = None
@@ -471,6 +474,7 @@ class Executor:
         if not sent:
             self.stats.write_failures += 1
             self._follow_robot()
+        self._advance_base(sent)
         return frame
 
     def _follow_robot(self) -> None:
@@ -845,27 +849,61 @@ class Executor:
 
     def _base_frame(self) -> np.ndarray:
         if self._base_path is not None:
-            frame = self._base_path[self._base_k]
-            self._base_k += 1
-            if self._base_k >= self._base_path.shape[0]:
-                self._base_from = self._base_path[-1].copy()
-                self._base_path = None
-                if self._base_done is not None and not self._base_done.done():
-                    self._base_done.set_result("completed")
-            return frame.copy()
+            return self._base_path[self._base_k].copy()
         if self.holding:
             return self.position.copy()
         return self._base_from.copy()
 
-    def _ease_base(self, q0: np.ndarray, q1: np.ndarray, duration_s: float) -> asyncio.Future:
+    def _advance_base(self, sent: bool) -> None:
+        """Step the base ease on after its frame reached the robot. A dropped frame did not
+        move the robot (_follow_robot), so the ease waits for the link instead of running on
+        ahead of it; after `shutdown_link_wait_s` without a frame through it gives up."""
+        if self._base_path is None:
+            return
+        if not sent:
+            now = self.clock.now()
+            if self._base_waiting_since_s is None:
+                self._base_waiting_since_s = now
+            elif now - self._base_waiting_since_s >= self.config.shutdown_link_wait_s:
+                log.error("driver link down for %.1f s: the ease is abandoned, the robot holds "
+                          "its last frame", now - self._base_waiting_since_s)
+                self._end_base("link down")
+            return
+        self._base_waiting_since_s = None
+        self._base_k += 1
+        if self._base_k >= self._base_path.shape[0]:
+            self._base_from = self._base_path[-1].copy()
+            self._end_base("completed")
+
+    def _end_base(self, outcome: str) -> None:
+        if self._base_path is not None and outcome != "completed":
+            self._base_from = self.position.copy()
+        self._base_path, self._base_waiting_since_s = None, None
+        if self._base_done is not None and not self._base_done.done():
+            self._base_done.set_result(outcome)
+
+    def _ease_base(self, q0: np.ndarray, q1: np.ndarray, duration_s: float,
+                   done: asyncio.Future | None = None) -> asyncio.Future:
+        """A min-jerk base path q0 -> q1; `done` (resolved when it ends) a new future unless
+        an ease re-planned from a new start keeps its own."""
         n = max(1, int(round(duration_s * self.config.rate_hz)))
         s = min_jerk(np.arange(1, n + 1) / n)[:, None]
         self._base_path = q0[None] + s * (q1 - q0)[None]
-        self._base_k = 0
-        if self._base_done is not None and not self._base_done.done():
+        self._base_k, self._base_waiting_since_s = 0, None
+        if self._base_done is not None and self._base_done is not done and not self._base_done.done():
             self._base_done.set_result("interrupted")
-        self._base_done = asyncio.get_running_loop().create_future()
+        self._base_done = done if done is not None else asyncio.get_running_loop().create_future()
         return self._base_done
+
+    def _replan_base(self) -> None:
+        """A base ease under way when the robot's state was adopted (reconnection): it starts
+        again from that state to the same end, no faster than what was left of it."""
+        if self._base_path is None:
+            return
+        target = self._base_path[-1].copy()
+        left_s = (self._base_path.shape[0] - self._base_k) / self.config.rate_hz
+        dur = min_jerk_duration(self.position, target, self.robot.velocity_limit, left_s)
+        self._ease_base(self.position.copy(), target, dur, done=self._base_done)
 
     def _resume(self) -> None:
         """Leave a safe hold: the base pose eases from where the robot holds back to neutral."""
@@ -929,6 +967,10 @@ class Executor:
         self.velocity[:] = 0.0
         self._base_from = self.position.copy()
         self.reconnections += 1
+        source = "measured" if measured is not None else "last commanded"
+        if self._base_path is not None:   # the shutdown ease, begun while the link was down
+            self._replan_base()
+            log.warning("driver reconnected; the ease goes on from the robot's %s state", source)
+            return
         self.hold_reason = self._hold_text("driver fault cleared (reconnected): holding until an operator resumes")
-        log.warning("driver reconnected; holding at the robot's %s state",
-                    "measured" if measured is not None else "last commanded")
+        log.warning("driver reconnected; holding at the robot's %s state", source)
