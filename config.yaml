@@ -13,6 +13,7 @@ executor:
   blend_frames: 10            # m of the Motion Graph blend, eq. 3.11-3.12, on interrupt
   handback_s: 0.5             # a layer that lets go of a DOF hands it back over this time
   shutdown_ease_s: 2.0        # minimum time to ease to neutral on SIGTERM/SIGINT
+  shutdown_link_wait_s: 5.0   # the ease waits this long for a lost driver link, then the robot holds
   interruptible: true         # false: a new gesture waits for the current one (thesis "UI")
   layers: [gaze, gesture, face]   # low to high priority where masks overlap
   stats_window_ticks: 9000    # per-tick lateness/computation kept for percentiles (5 min)
