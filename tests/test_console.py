@@ -112,9 +112,11 @@ def test_commands_take_the_control_sockets_path_and_refusals(console_daemon):
 
     code, reply = post({"cmd": "gesture", "args": {"name": "NO_SUCH_GESTURE"}})
     socket_reply = console_daemon.request("gesture", {"name": "NO_SUCH_GESTURE"})
-    assert code == 200 and reply["ok"] is False and reply["error"] == socket_reply["error"]
+    # refused on the socket, refused here: a 4xx, with the socket's error naming the gesture
+    assert code == 400 and reply["ok"] is False and reply["error"] == socket_reply["error"]
+    assert "'NO_SUCH_GESTURE'" in reply["error"]["message"]
     code, reply = post({"cmd": "gesture", "args": {"name": "YES", "params": {"repeats": "lots"}}})
-    assert reply["error"]["code"] == console_daemon.request(
+    assert code == 400 and reply["error"]["code"] == console_daemon.request(
         "gesture", {"name": "YES", "params": {"repeats": "lots"}})["error"]["code"]
     code, reply = post({"cmd": "shutdown"})
     assert code == 403 and reply["error"]["code"] == "not_allowed"
@@ -167,6 +169,21 @@ def test_a_clicked_gesture_moves_the_streamed_joints_and_stop_holds(page, consol
     assert page.is_visible("#hold")
     assert console_daemon.status()["executor"]["holding"] is True
     console_daemon.request("resume")
+
+
+def test_the_page_shows_the_refusal_of_a_gesture_the_daemon_does_not_know(page, console_daemon):
+    """A gesture list gone stale (the database reloaded without it): the play button's request
+    is refused with a 4xx and the page shows the socket's error, naming the gesture."""
+    page.evaluate("""() => { const o = document.createElement('option');
+                             o.value = o.textContent = 'GONE_GESTURE'; $gesture.appendChild(o); }"""
+                  .replace("$gesture", "document.getElementById('gesture')"))
+    page.select_option("#gesture", "GONE_GESTURE")
+    n = page.evaluate("rmdb.replies.length")
+    page.click("#play", no_wait_after=True, force=True)
+    page.wait_for_function(f"rmdb.replies.length > {n}", timeout=5_000)
+    assert "bad_params: unknown gesture 'GONE_GESTURE'" in page.inner_text("#reply")
+    assert "bad" in page.get_attribute("#reply", "class").split()
+    console_daemon.alive(window_s=0.5)
 
 
 def test_the_page_renders_only_new_states_at_most_at_the_stream_rate_and_nothing_while_hidden(page, console_daemon):

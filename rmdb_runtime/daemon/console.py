@@ -23,7 +23,8 @@ for both.
 
 Routes: `/` the page, `/static/...` its files (three.js and urdf-loader vendored from npm by
 tools/vendor-console-js), `/robot.urdf` the description (robot/urdf.py), `POST /api/command`
-{"cmd", "args"} -> the control reply, `/metrics` the Prometheus text (daemon/metrics.py), `/ws` the state stream (state_stream.py) as one JSON text
+{"cmd", "args"} -> the control reply (a refusal with a 4xx, or 5xx for the daemon's own
+failure: `ERROR_STATUS`), `/metrics` the Prometheus text (daemon/metrics.py), `/ws` the state stream (state_stream.py) as one JSON text
 message per stream message: `joints` at `console.rate_hz`, the other sampled topics at
 `console.status_rate_hz` (a page's panels need no more; a slow machine's browser is spared a
 flood of DOM updates), events as they happen; a browser that falls `console.queue_len` messages
@@ -98,6 +99,21 @@ def token_matches(presented: str | None, token: str) -> bool:
     return presented is not None and hmac.compare_digest(presented.encode(), token.encode())
 
 
+# the HTTP status of a control reply the socket refused, by its error code (control.py): the
+# request's fault is a 4xx, the daemon's a 5xx; a code not listed is the request's fault
+ERROR_STATUS = {"bad_json": 400, "bad_request": 400, "bad_params": 400, "unknown_command": 400,
+                "too_long": 413, "driver_fault": 409, "busy": 503, "internal": 500}
+BAD_REQUEST_STATUS = 400
+
+
+def reply_status(reply: dict) -> int:
+    """200 for a control reply that is ok, else the status its error code stands for (the
+    body stays the socket's reply: code and message, which names e.g. the unknown gesture)."""
+    if reply.get("ok"):
+        return 200
+    return ERROR_STATUS.get(reply.get("error", {}).get("code"), BAD_REQUEST_STATUS)
+
+
 class LiveSource:
     """The console's source in the daemon: its Runtime's public API."""
 
@@ -110,7 +126,8 @@ class LiveSource:
         return self.rt.watch(topics, rate_hz, queue_len)
 
     async def command(self, body: bytes, req: dict) -> tuple[int, dict]:
-        return 200, await self.rt.control.handle_line(body)
+        reply = await self.rt.control.handle_line(body)
+        return reply_status(reply), reply
 
     def metrics(self) -> tuple[int, bytes, str]:
         return 200, self.rt.metrics_text(), self.rt.metrics.content_type()
