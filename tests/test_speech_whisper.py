@@ -4,6 +4,7 @@ encoder window, the speculative decode at the first silence (kept, or dropped wh
 resumes) and a daemon hearing a WAV through its file microphone."""
 
 import shutil
+import time
 import subprocess
 import wave
 
@@ -176,3 +177,31 @@ def test_a_spoken_name_through_the_file_microphone_reaches_the_name_rule(tmp_pat
     first = heard[0]
     assert first["rule"] == "name.MyNameIs", {k: first.get(k) for k in ("utterance", "keywords", "rule")}
     assert status["sensors"]["speech"]["backend"] == "whisper"
+
+
+STARTUP_GAP_MS = 150.0   # the machine's own stalls are 15-30 ms; the lab saw 300-900 ms
+
+
+@pytest.mark.realclock
+def test_no_tick_is_late_by_more_than_150_ms_while_the_whisper_recogniser_starts(tmp_path, real_daemon):
+    """A lab saw one 0.3-0.9 s stall of the tick loop at start-up with speech.backend whisper:
+    the file microphone's WAV (espeak-ng writes 22.05 kHz) was read and resampled on the loop,
+    and scipy.signal's import alone takes ~1 s on a loaded machine. A real daemon, driven
+    through its socket: from start to the first utterance heard (the recogniser process
+    starting, loading its model and decoding), no tick is late by more than 150 ms."""
+    wav = tmp_path / "visitor.wav"
+    subprocess.run(["espeak-ng", "-w", str(wav), "--", "Hello. My name is Kondo."], check=True, timeout=30)
+    with wave.open(str(wav)) as w:
+        assert w.getframerate() != SAMPLE_RATE_HZ      # the file microphone has to resample it
+    d = real_daemon(**{"speech.backend": "whisper", "speech.device": f"file:{wav}",
+                       "speech.names": ["Kondo"]})
+    deadline = time.monotonic() + 120
+    while True:
+        status = d.status(timeout_s=10)
+        if status["sensors"]["speech"].get("utterances"):
+            break
+        assert time.monotonic() < deadline, status["sensors"]["speech"]
+        time.sleep(0.2)
+    late = status["executor"]["lateness_ms"]
+    assert late["max"] < STARTUP_GAP_MS, (late, d.log()[-3000:])
+    d.alive(window_s=0.5)

@@ -27,7 +27,7 @@ import numpy as np
 from ..drivers import make_driver
 
 from ..clock import VirtualClock, make_clock
-from ..config import Config
+from ..config import FILE_MICROPHONE, Config
 from .. import wire
 from .control import ControlServer, RequestError
 from .dialogue import make_speech
@@ -171,6 +171,7 @@ class Runtime:
         self.driver.warm_up()  # numba kernels compile (or load from cache) before the first tick
         # wordfreq's tables load on the first scoring (~0.4 s): here, before ticking, not in a tick
         self.keywords("hello")
+        self._prepare_speech()
         # everything built so far lives as long as the daemon: keep it out of the collector's
         # full passes, which otherwise scan it all inside some unlucky tick
         gc.collect()
@@ -292,6 +293,18 @@ class Runtime:
                 self.tick_stalls += 1
                 log.error("executor has not ticked for %.1f s", period_s)
             last_ticks = ticks
+
+    def _prepare_speech(self) -> None:
+        """Before ticking: the imports the speech loop would otherwise do on the loop (~50 ms
+        under load), and a file microphone's resampler (~1 s: read_pcm's scipy.signal)."""
+        sc = self.config.speech
+        if sc.backend == "text":
+            return
+        from ..sensors import backends, listener, recognizer_process  # noqa: F401 - imported for the loop
+        from ..sensors.speech import load_resampler
+
+        if sc.device and sc.device.startswith(FILE_MICROPHONE):
+            load_resampler()
 
     async def _speech_loop(self) -> None:
         """Microphone -> recogniser thread -> utterance events (speech.backend != text)."""

@@ -89,7 +89,6 @@ class SpeechListener:
         done = loop.create_future()
         stop = threading.Event()
         t0 = time.monotonic()
-        self.recognizer.reset()
 
         def finish(exc: BaseException | None) -> None:
             if not done.done():
@@ -97,6 +96,8 @@ class SpeechListener:
 
         def recognise() -> None:
             try:
+                # a round trip to the recogniser's process: on this thread, not the loop's
+                self.recognizer.reset()
                 while not stop.is_set():
                     block = blocks.get()
                     self._apply_vocabulary()
@@ -124,8 +125,10 @@ class SpeechListener:
         feeder = None
         try:
             if self.device and self.device.startswith(FILE_MICROPHONE):
-                pcm = read_pcm(self.device[len(FILE_MICROPHONE):])
-                feeder = threading.Thread(target=self._feed_file, args=(pcm, push, stop),
+                # read (and resampled: scipy.signal's import alone is ~1 s under load) on the
+                # feeder's thread, never on the loop: it stalled the ticks 0.3 s at start-up
+                path = self.device[len(FILE_MICROPHONE):]
+                feeder = threading.Thread(target=self._feed_file, args=(path, push, stop, loop, finish),
                                           name="speech-file", daemon=True)
                 feeder.start()
             else:
@@ -138,7 +141,14 @@ class SpeechListener:
                 stream.close()
             push(None)
 
-    def _feed_file(self, pcm: bytes, push, stop: threading.Event) -> None:
+    def _feed_file(self, path: str, push, stop: threading.Event, loop, finish) -> None:
+        """The file's audio in microphone-sized blocks (at its own pace with realtime_files);
+        a file that cannot be read ends run() with its error."""
+        try:
+            pcm = read_pcm(path)
+        except Exception as exc:  # noqa: BLE001 - surfaces in run() and is supervised
+            loop.call_soon_threadsafe(finish, exc)
+            return
         step = int(BLOCK_S * SAMPLE_RATE_HZ) * 2
         start = time.monotonic()
         for k, i in enumerate(range(0, len(pcm), step)):

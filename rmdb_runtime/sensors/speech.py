@@ -405,6 +405,15 @@ def vosk_grammar(vocabulary) -> str:
     return json.dumps(sorted(items) + [UNKNOWN_WORD])
 
 
+def load_resampler():
+    """scipy.signal's resample_poly, which read_pcm uses for a WAV not at 16 kHz: its import
+    takes ~1 s on a loaded machine, so the daemon loads it before it ticks (any thread that
+    imports it later holds the GIL long enough to stall the tick loop: 0.2 s measured)."""
+    from scipy.signal import resample_poly
+
+    return resample_poly
+
+
 def read_pcm(path: str | Path) -> bytes:
     """A WAV (any rate, mono or stereo, 16-bit) or a headerless .raw (16 kHz mono 16-bit LE)
     -> 16 kHz mono 16-bit PCM bytes."""
@@ -425,10 +434,8 @@ def read_pcm(path: str | Path) -> bytes:
     if rate != SAMPLE_RATE_HZ:
         from math import gcd
 
-        from scipy.signal import resample_poly
-
         g = gcd(rate, SAMPLE_RATE_HZ)
-        x = resample_poly(x, SAMPLE_RATE_HZ // g, rate // g)
+        x = load_resampler()(x, SAMPLE_RATE_HZ // g, rate // g)
     return np.clip(np.round(x), -32768, 32767).astype("<i2").tobytes()
 
 
