@@ -18,20 +18,30 @@ from rmdb_runtime.drivers.calibration import load_channel_map
 pytestmark = [pytest.mark.realclock, pytest.mark.services]
 
 RATE_HZ = 30.0
+SERIAL_FAST_RECONNECT = {"driver.name": "serial", "driver.serial.reconnect_initial_s": 0.05,
+                         "driver.serial.reconnect_max_s": 0.2}
+
+
+def _link_pulled_mid_gesture(real_daemon, socat_pair, gesture_s: float, far=None, **overrides):
+    """A real daemon on the serial driver over socat (`far`, the robot's end, started first
+    when given), playing a gesture for `gesture_s` when socat is killed; returns it 0.3 s
+    into the outage."""
+    a, _, _, kill = socat_pair
+    if far is not None:
+        far.start()
+    d = real_daemon(**SERIAL_FAST_RECONNECT, **{"driver.serial.url": str(a)}, **overrides)
+    assert d.request("gesture", {"name": "SPREAD_BOTH"})["ok"]
+    time.sleep(gesture_s)
+    kill()                                                  # the adapter is pulled mid-gesture
+    time.sleep(0.3)
+    return d
 
 
 def test_socat_killed_and_restarted_mid_gesture_holds_refuses_and_resumes_without_a_step(
         robot, socat_pair, real_daemon):
     a, b, restart, kill = socat_pair
-    cmap = load_channel_map(DEFAULT_CHANNEL_MAP, robot)
-    far = FarEnd(b, robot, cmap, RATE_HZ)
-    far.start()
-    d = real_daemon(**{"driver.name": "serial", "driver.serial.url": str(a),
-                       "driver.serial.reconnect_initial_s": 0.05, "driver.serial.reconnect_max_s": 0.2})
-    assert d.request("gesture", {"name": "SPREAD_BOTH"})["ok"]
-    time.sleep(0.6)
-    kill()                                                  # the adapter is pulled mid-gesture
-    time.sleep(0.3)
+    far = FarEnd(b, robot, load_channel_map(DEFAULT_CHANNEL_MAP, robot), RATE_HZ)
+    d = _link_pulled_mid_gesture(real_daemon, socat_pair, 0.6, far)
     refused = d.request("gesture", {"name": "YES"})
     held = d.status()
     time.sleep(0.86)
@@ -100,13 +110,7 @@ def test_sigterm_during_a_serial_outage_eases_to_neutral_from_the_robots_pose_un
     a, b, restart, kill = socat_pair
     cmap = load_channel_map(DEFAULT_CHANNEL_MAP, robot)
     far = FarEnd(b, robot, cmap, RATE_HZ)
-    far.start()
-    d = real_daemon(**{"driver.name": "serial", "driver.serial.url": str(a),
-                       "driver.serial.reconnect_initial_s": 0.05, "driver.serial.reconnect_max_s": 0.2})
-    assert d.request("gesture", {"name": "SPREAD_BOTH"})["ok"]
-    time.sleep(0.8)
-    kill()                                                  # the adapter is pulled mid-gesture
-    time.sleep(0.3)
+    d = _link_pulled_mid_gesture(real_daemon, socat_pair, 0.8, far)
     held = d.status()
     d.proc.send_signal(15)                                  # SIGTERM while the link is down
     time.sleep(1.0)
@@ -132,15 +136,9 @@ def test_sigterm_during_a_serial_outage_that_never_ends_exits_after_the_link_wai
         robot, socat_pair, real_daemon):
     """The ease waits for a lost link only `executor.shutdown_link_wait_s`: with the adapter
     gone for good the daemon still ends, cleanly, leaving the robot holding its last frame."""
-    a, b, restart, kill = socat_pair
     wait_s = 1.0
-    d = real_daemon(**{"driver.name": "serial", "driver.serial.url": str(a),
-                       "driver.serial.reconnect_initial_s": 0.05, "driver.serial.reconnect_max_s": 0.2,
-                       "executor.shutdown_link_wait_s": wait_s})
-    assert d.request("gesture", {"name": "SPREAD_BOTH"})["ok"]
-    time.sleep(0.5)
-    kill()
-    time.sleep(0.3)
+    d = _link_pulled_mid_gesture(real_daemon, socat_pair, 0.5,
+                                 **{"executor.shutdown_link_wait_s": wait_s})
     t0 = time.monotonic()
     d.proc.send_signal(15)
     code = d.proc.wait(30)
