@@ -259,26 +259,45 @@ class MotionIndex:
         """Ranked spans for a query's features; `allowed` masks recordings (leave-one-out);
         `exclude` = (recording, start, stop) is the query's own span, never returned (nor any
         window that overlaps it as much as two spans that suppression would call one)."""
+        return self.query_examples([qfeat], allowed, top, [] if exclude is None else [exclude])
+
+    def query_examples(self, qfeats: list[np.ndarray], allowed: np.ndarray | None = None,
+                       top: int | None = None, excludes=()) -> list[Span]:
+        """Several reference clips of one motion (a lab's examples, beyond the thesis) as one
+        query: the histogram methods rank windows by the clips' mean eq. 3.9 score, and bomf's
+        refinement orders the refined spans by their mean DP cost (the fusion `expand` uses),
+        the boundaries fitted to the first clip. `excludes` are the clips' own spans. With one
+        clip this is `query`. The DP methods take one clip."""
+        if not qfeats:
+            raise ValueError("a query needs at least one clip")
+        if len(qfeats) > 1 and self.method not in ("bomf", "bof-p"):
+            raise ValueError(f"{self.method}: several clips per query are fused by the histogram "
+                             f"methods only (bomf, bof-p)")
         n = self.n_recordings
         allowed = np.ones(n, bool) if allowed is None else np.asarray(allowed, bool)
+        excludes = list(excludes)
         if self.method in ("bomf", "bof-p"):
             # with `top`, only the spans that can reach it are made: the refined head and `top`
             # more (a margin for what the exclusion drops after refinement)
             need = None if not top else top + EXCLUDE_MARGIN + (self.cfg.refine_top if self.cfg.refine else 0)
-            spans = self._query_windows(qfeat, allowed, exclude, need)
+            spans = self._query_windows(qfeats, allowed, excludes, need)
         else:
-            spans = self._query_dp(qfeat, allowed, exclude)
-        if exclude is not None:
-            spans = [s for s in spans if not _same_motion(s, exclude, self.cfg.max_overlap)]
+            spans = self._query_dp(qfeats[0], allowed, excludes[0] if excludes else None)
+        for ex in excludes:
+            spans = [s for s in spans if not _same_motion(s, ex, self.cfg.max_overlap)]
         return spans[:top] if top else spans
 
-    def _query_windows(self, qfeat, allowed, exclude, need: int | None = None) -> list[Span]:
+    def _query_windows(self, qfeats, allowed, excludes, need: int | None = None) -> list[Span]:
         cfg = self.cfg
-        scores = self._window_scores(qfeat)
+        scores = self._window_scores(qfeats[0])
+        for q in qfeats[1:]:
+            scores += self._window_scores(q)
+        if len(qfeats) > 1:
+            scores /= len(qfeats)
         if not allowed.all():               # else meta's pages are not read (a mapped index)
             scores[~allowed[self.meta_[:, 0]]] = -np.inf
-        if exclude is not None:
-            scores[_overlapping(self.meta_, exclude, cfg.max_overlap)] = -np.inf
+        for ex in excludes:
+            scores[_overlapping(self.meta_, ex, cfg.max_overlap)] = -np.inf
         cap = self.cfg.max_candidates
         if cap and len(scores) > cap:   # only the best windows can survive suppression anyway
             top = np.argpartition(-scores, cap)[:cap]
@@ -290,7 +309,7 @@ class MotionIndex:
         spans = [Span(int(self.meta_[i, 0]), int(self.meta_[i, 1]), int(self.meta_[i, 2]), float(scores[i]))
                  for i in keep]
         if self.method == "bomf" and cfg.refine:
-            spans = self._refine(qfeat, spans)
+            spans = self._refine(qfeats, spans)
         return spans
 
     def _window_scores(self, qfeat) -> np.ndarray:
@@ -313,21 +332,22 @@ class MotionIndex:
                 release(a, b)
         return out
 
-    def _refine(self, qfeat, spans: list[Span]) -> list[Span]:
+    def _refine(self, qfeats, spans: list[Span]) -> list[Span]:
         """Coarse-to-fine (3.4.2): the histograms limit the search to the best `refine_top`
         windows; DP matching then fits each one's boundaries and, with `rerank`, its cost
-        orders them (Match Web's similarity, inside the region the histograms found)."""
+        orders them (Match Web's similarity, inside the region the histograms found). Several
+        clips: each one's cost, averaged; the boundaries are the first clip's."""
         if not spans:
             return spans
-        q = np.ascontiguousarray(self._dp_features(qfeat).astype(np.float32))
-        margin = int(round(self.cfg.refine_margin_s * self.rate_hz_))
-        min_len = max(2, int(self.cfg.min_match_share * len(q)))
         head = spans[:self.cfg.refine_top]
         rows = np.array([(s.recording, s.start, s.stop) for s in head], dtype=np.int64)
-        res = refine_spans(q, self.dp_all_, self.valid_all_, self.rec_offset_, self.rec_len_,
-                           rows, margin, min_len, self.cfg.refine_min_inside)
+        margin = int(round(self.cfg.refine_margin_s * self.rate_hz_))
+        fits = [self._dp_match(np.ascontiguousarray(self._dp_features(q).astype(np.float32)), rows, margin)
+                for q in qfeats]
+        res = fits[0]
+        cost = res[:, 2] if len(fits) == 1 else _mean_costs([f[:, 2] for f in fits])
         refined = [Span(s.recording, int(a), int(b), s.score if not self.cfg.rerank else -float(c))
-                   for s, (a, b, c) in zip(head, res)]
+                   for s, (a, b), c in zip(head, res[:, :2], cost)]
         if self.cfg.rerank:
             order = np.argsort([-x.score for x in refined], kind="stable")
             refined = [refined[i] for i in order]
@@ -342,6 +362,12 @@ class MotionIndex:
             return refined + tail
         return refined + spans[self.cfg.refine_top:]
 
+    def _dp_match(self, q: np.ndarray, rows: np.ndarray, margin: int) -> np.ndarray:
+        """DP features `q` matched inside each (recording, start, stop) row -> (start, stop, cost)."""
+        min_len = max(2, int(self.cfg.min_match_share * len(q)))
+        return refine_spans(q, self.dp_all_, self.valid_all_, self.rec_offset_, self.rec_len_,
+                            rows, margin, min_len, self.cfg.refine_min_inside)
+
     def _expand(self, refined: list[Span]) -> list[Span]:
         """Pseudo-relevance feedback (beyond the thesis): the `expand` best refined spans, other
         people's performances of what the query most likely is, each DP-match the refined
@@ -352,15 +378,9 @@ class MotionIndex:
         costs = [np.array([-s.score for s in refined])]
         for s in refined[:self.cfg.expand]:
             off = self.rec_offset_[s.recording]
-            q = np.ascontiguousarray(self.dp_all_[off + s.start:off + s.stop])
-            min_len = max(2, int(self.cfg.min_match_share * len(q)))
-            res = refine_spans(q, self.dp_all_, self.valid_all_, self.rec_offset_, self.rec_len_,
-                               rows, margin, min_len, self.cfg.refine_min_inside)
-            costs.append(res[:, 2])
-        c = np.vstack(costs)
-        with np.errstate(invalid="ignore"):
-            fused = np.nanmean(np.where(np.isfinite(c), c, np.nan), axis=0)
-        fused = np.where(np.isfinite(fused), fused, np.inf)
+            costs.append(self._dp_match(np.ascontiguousarray(self.dp_all_[off + s.start:off + s.stop]),
+                                        rows, margin)[:, 2])
+        fused = _mean_costs(costs)
         order = np.argsort(fused, kind="stable")
         return [Span(refined[i].recording, refined[i].start, refined[i].stop, -float(fused[i])) for i in order]
 
@@ -385,6 +405,15 @@ class MotionIndex:
         order = order[np.isfinite(allr[order, 3])]
         keep = _suppress(order, meta, self.n_recordings, self.cfg.max_overlap)
         return [Span(int(meta[i, 0]), int(meta[i, 1]), int(meta[i, 2]), -float(allr[i, 3])) for i in keep]
+
+
+def _mean_costs(costs: list[np.ndarray]) -> np.ndarray:
+    """The mean of several DP costs of the same spans, over the finite ones (inf: none fits)."""
+    c = np.vstack(costs)
+    finite = np.isfinite(c)
+    n = finite.sum(axis=0)
+    total = np.where(finite, c, 0.0).sum(axis=0)
+    return np.where(n > 0, total / np.maximum(n, 1), np.inf)
 
 
 def window_histograms(bag: BagOfFeatures, feat: np.ndarray, valid: np.ndarray, rate_hz: float,
