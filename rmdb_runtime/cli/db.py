@@ -59,7 +59,7 @@ def evaluate_retrieval(data: str, persons: str | None, method: str | None, per_g
                        refine: bool = True, k_m: int | None = None, k_a: int | None = None,
                        levels: int | None = None, expand: int | None = None,
                        protocol: str = "leave-one-person-out", assignment: str | None = None,
-                       soft_width: float = 5.0, cross_validate: bool = False) -> dict:
+                       soft_width: float = 5.0, cross_validate: bool = False, examples: int = 1) -> dict:
     from dataclasses import replace
 
     from ..motion.classify.cross_validation import nested_person_cv
@@ -88,6 +88,11 @@ def evaluate_retrieval(data: str, persons: str | None, method: str | None, per_g
         except ValueError as exc:
             raise RmdbError(f"--assignment/--soft-width: {exc}") from None
     methods = parse_methods(method)
+    if examples < 1:
+        raise RmdbError(f"--examples: {examples} is out of range (at least 1)")
+    if examples > 1 and (protocol == "within-person" or set(methods) - {"bomf", "bof-p"}):
+        raise RmdbError("--examples > 1: several clips per query are fused by bomf and bof-p only, "
+                        "under leave-one-person-out or thesis (pass --method bomf,bof-p)")
     if cross_validate:
         cache: dict = {}
         result = {"protocol": protocol, "data": str(directory), "recordings": len(recs),
@@ -100,11 +105,13 @@ def evaluate_retrieval(data: str, persons: str | None, method: str | None, per_g
         for m in methods:
             try:
                 result["methods"][m] = nested_person_cv(recs, m, protocol, per_gesture, seed, cfg,
-                                                        progress=Progress(f"cv {m}"), feature_cache=cache)
+                                                        progress=Progress(f"cv {m}"), feature_cache=cache,
+                                                        examples=examples)
             except ValueError as exc:
                 raise RmdbError(f"--cross-validate: {exc}") from None
     else:
-        result = evaluate(recs, methods, per_gesture, seed, cfg, progress_factory=Progress, protocol=protocol)
+        result = evaluate(recs, methods, per_gesture, seed, cfg, progress_factory=Progress, protocol=protocol,
+                          examples=examples)
         # not cross-validated: the defaults were chosen (issue 5) on the shared persons themselves
         result["tuned_on"] = "RetrievalConfig defaults (issue 5: msrc12 p01 p03 p04 p05 p08) and any flags given"
         result["scored_on"] = result["query_persons"]
@@ -250,7 +257,7 @@ def cmd_evaluate(args) -> int:
                                 args.seed, refine=not args.no_refine, k_m=args.k_m, k_a=args.k_a,
                                 levels=args.levels, expand=args.expand, protocol=args.protocol,
                                 assignment=args.assignment, soft_width=args.soft_width,
-                                cross_validate=args.cross_validate)
+                                cross_validate=args.cross_validate, examples=args.examples)
     for m, v in result["methods"].items():
         if "folds" in v:
             chosen = ", ".join(f"{f['scored_on'][0]}: {f['chosen']}" for f in v["folds"])
@@ -443,6 +450,9 @@ def register(sub, common, common_without_config) -> None:
     de.add_argument("--k-a", type=int, help="clusters per appearance factor (default 6)")
     de.add_argument("--levels", type=int, help="temporal pyramid levels L (default 2)")
     de.add_argument("--expand", type=int, help="bomf: re-rank with the K best spans as extra queries (default 0)")
+    de.add_argument("--examples", type=int, default=1,
+                    help="clips per query (bomf, bof-p): the query's own and one by each of N-1 other "
+                         "persons, their scores fused (default 1, the thesis)")
     add_json_option(de)
     de.set_defaults(func=cmd_evaluate)
 

@@ -19,10 +19,11 @@ from .evaluation import TaggedRecording, evaluate, summarise
 from .retrieval import RetrievalConfig, describe
 
 # Each method's candidates: what issue 5 and this one measured as worth choosing between. The
-# histogram methods choose their assignment (and bomf its query expansion and DP weights);
-# Match Web has only its frame distance's weights.
+# histogram methods choose their assignment (and bomf its query expansion, or refining the best
+# 400 spans instead of 200: twice the DP work per query); Match Web has only its frame
+# distance's weights.
 GRIDS: dict[str, list[dict]] = {
-    "bomf": [{"soft": 0.0}, {"soft": 5.0}, {"soft": 5.0, "expand": 3}],
+    "bomf": [{"soft": 0.0}, {"soft": 5.0}, {"soft": 5.0, "expand": 3}, {"soft": 5.0, "refine_top": 400}],
     "matchweb-f": [{"dp_movement_weight": 0.25}, {"dp_movement_weight": 0.5}],
     "matchweb-p": [{}],
     "bof-p": [{"soft_p": 0.0}, {"soft_p": 5.0}],
@@ -35,7 +36,7 @@ def setting_name(setting: dict) -> str:
 
 def nested_person_cv(recs: list[TaggedRecording], method: str, protocol: str, per_gesture: int,
                      seed: int = 0, base: RetrievalConfig = RetrievalConfig(), grid: list[dict] | None = None,
-                     progress=None, feature_cache: dict | None = None) -> dict:
+                     progress=None, feature_cache: dict | None = None, examples: int = 1) -> dict:
     """-> {"folds": [...], held-out summary, per setting the mean tuning score over folds}."""
     grid = GRIDS[method] if grid is None else grid
     persons = sorted({r.person for r in recs})
@@ -49,14 +50,15 @@ def nested_person_cv(recs: list[TaggedRecording], method: str, protocol: str, pe
         scores = []
         for setting in (grid if len(grid) > 1 else []):      # one candidate: nothing to choose
             cfg = replace(base, **setting)
-            res = evaluate(inner, [method], per_gesture, seed, cfg, protocol=protocol, feature_cache=cache)
+            res = evaluate(inner, [method], per_gesture, seed, cfg, protocol=protocol, feature_cache=cache,
+                           examples=examples)
             m = res["methods"][method]
             scores.append((m["mean_average_precision"], m["mean_recall_at_0fp"]))
             tuning[setting_name(setting)].append(m["mean_average_precision"])
         best = int(np.argmax([s[0] for s in scores])) if scores else 0
         cfg = replace(base, **grid[best])
         res = evaluate(recs, [method], per_gesture, seed, cfg, protocol=protocol, query_persons=[held],
-                       feature_cache=cache, keep_queries=True)
+                       feature_cache=cache, keep_queries=True, examples=examples)
         m = res["methods"][method]
         held_rows += m["per_query"]
         folds.append({"tuned_on": [p for p in persons if p != held], "scored_on": [held],
@@ -70,7 +72,7 @@ def nested_person_cv(recs: list[TaggedRecording], method: str, protocol: str, pe
             progress(n + 1, len(persons))
     out = summarise(held_rows)
     out["gestures"] = {g: {k: v for k, v in row.items() if k != "persons"} for g, row in out["gestures"].items()}
-    out.update({"method": method, "protocol": protocol, "persons": persons, "folds": folds,
+    out.update({"method": method, "protocol": protocol, "persons": persons, "folds": folds, "examples": examples,
                 "queries": len(held_rows), "grid": [setting_name(s) for s in grid],
                 "tuning_mean_average_precision": {k: float(np.mean(v)) for k, v in tuning.items() if v},
                 "query_ms_p50": float(np.median([f["query_ms_p50"] for f in folds]))})

@@ -132,18 +132,23 @@ def choose_queries(recs: list[TaggedRecording], per_gesture: int, seed: int,
 
 
 def score_ranking(spans, recs: list[TaggedRecording], gesture: str, allowed: np.ndarray,
-                  top_n: int = 200, own: tuple[int, int] | None = None) -> dict:
+                  top_n: int = 200, own=None) -> dict:
     """Recall at zero false positives and average precision of one ranking, plus, per person
     searched, how many of their instances came before the first false positive and how many
     within the `top_n` best spans (what a perfect re-ranking of those could reach).
-    `own` = (recording, tag index) is the query's own action point (protocol thesis): it is
-    not a true instance to find, and a span holding it and no other is the query, skipped."""
+    `own` = (recording, tag index), or a list of them for a query of several clips, is the
+    query's own action point (protocol thesis): not a true instance to find, and a span
+    holding it and no other is the query, skipped."""
     truth = {i: list(r.tags) for i, r in enumerate(recs) if allowed[i] and r.gesture == gesture}
-    own_frame = None
-    if own is not None and own[0] in truth:
-        own_frame = int(truth[own[0]].pop(own[1]))
-        if not truth[own[0]]:
-            del truth[own[0]]
+    owns = [] if own is None else ([own] if isinstance(own[0], (int, np.integer)) else list(own))
+    own_frames: dict[int, list[int]] = {}
+    for rec, k in owns:
+        if rec in truth:
+            own_frames.setdefault(rec, []).append(int(recs[rec].tags[k]))
+    for rec, frames in own_frames.items():
+        truth[rec] = [t for t in truth[rec] if int(t) not in frames]
+        if not truth[rec]:
+            del truth[rec]
     n_true = sum(len(v) for v in truth.values())
     claimed = {i: np.zeros(len(v), bool) for i, v in truth.items()}
     by_person: dict[str, dict] = {}
@@ -158,7 +163,7 @@ def score_ranking(spans, recs: list[TaggedRecording], gesture: str, allowed: np.
         if s.recording in truth:
             tags = np.asarray(truth[s.recording])
             inside = np.flatnonzero((tags >= s.start) & (tags < s.stop) & ~claimed[s.recording])
-        if own_frame is not None and s.recording == own[0] and s.start <= own_frame < s.stop and not len(inside):
+        if not len(inside) and any(s.start <= f < s.stop for f in own_frames.get(s.recording, ())):
             continue                                  # the query itself: not in the ranking
         rank += 1
         if s.recording in truth:
@@ -182,6 +187,25 @@ def score_ranking(spans, recs: list[TaggedRecording], gesture: str, allowed: np.
     ap = sum(precisions) / n_true if n_true else 0.0
     return {"n_true": n_true, "recall_at_0fp": recall0, "average_precision": ap, "found": hits,
             "found_in_top": in_top / n_true if n_true else 0.0, "by_person": by_person}
+
+
+def choose_examples(recs: list[TaggedRecording], query: tuple[int, int], n: int, seed: int) -> list[tuple[int, int]]:
+    """A query of `n` reference clips (beyond the thesis: a lab gives several): the query's own
+    clip first, then one of the same gesture by each of `n` - 1 other persons (persons, their
+    recording and its action point drawn by `seed` and the query). [] when too few persons
+    perform the gesture."""
+    ri, k = query
+    g, me = recs[ri].gesture, recs[ri].person
+    others = sorted({r.person for r in recs if r.gesture == g and r.person != me})
+    if len(others) < n - 1:
+        return []
+    rng = np.random.default_rng([seed, ri, k])
+    out = [(ri, k)]
+    for p in rng.permutation(others)[:n - 1]:
+        cand = [i for i, r in enumerate(recs) if r.gesture == g and r.person == p]
+        rj = cand[int(rng.integers(len(cand)))]
+        out.append((rj, int(rng.integers(len(recs[rj].tags)))))
+    return out
 
 
 def person_pairs(rows: list[tuple[str, dict]]) -> dict:
@@ -261,13 +285,20 @@ def summarise(rows: list[dict]) -> dict:
 def evaluate(recs: list[TaggedRecording], methods=METHODS, per_gesture: int = 10, seed: int = 0,
              cfg: RetrievalConfig | dict = RetrievalConfig(), progress_factory=None,
              protocol: str = "leave-one-person-out", query_persons: list[str] | None = None,
-             feature_cache: dict | None = None, keep_queries: bool = False) -> dict:
+             feature_cache: dict | None = None, keep_queries: bool = False, examples: int = 1) -> dict:
     """Table 4.1 under `protocol`. `cfg` is one RetrievalConfig or one per method (a dict);
     `query_persons` limits the queries to those persons (a cross-validation's held-out ones;
     the database stays every recording in `recs`); `feature_cache` keeps features across
-    calls; `keep_queries` adds each query's scores to the result."""
+    calls; `keep_queries` adds each query's scores to the result. `examples` > 1 makes each
+    query that many clips by distinct persons (`choose_examples`): under leave-one-person-out
+    none of their persons is searched, under the thesis' protocol every clip's span is left
+    out and none of their action points is a true instance."""
     if protocol not in PROTOCOLS:
         raise ValueError(f"unknown protocol {protocol!r}; one of {', '.join(PROTOCOLS)}")
+    if examples < 1:
+        raise ValueError(f"examples must be at least 1, got {examples}")
+    if examples > 1 and protocol == "within-person":
+        raise ValueError("examples > 1 takes clips of other persons: not a within-person query")
     masks = [searched(recs, i, protocol) for i in range(len(recs))]
     gestures_of = np.array([r.gesture for r in recs])
     persons = np.array([r.person for r in recs])
@@ -279,12 +310,20 @@ def evaluate(recs: list[TaggedRecording], methods=METHODS, per_gesture: int = 10
         eligible = np.array([(m & (gestures_of == r.gesture)).any() for r, m in zip(recs, masks)])
     if query_persons is not None:
         eligible &= np.isin(persons, [p.lower() for p in query_persons])
+    if examples > 1:          # a query needs other persons' clips, and (LOPO) someone left to search
+        n_other = np.array([len({x.person for x in recs if x.gesture == r.gesture and x.person != r.person})
+                            for r in recs])
+        eligible &= n_other >= (examples if protocol == "leave-one-person-out" else examples - 1)
     queries = choose_queries(recs, per_gesture, seed, eligible)
+    clips = {q: choose_examples(recs, q, examples, seed) if examples > 1 else [q] for q in queries}
     frames = sum(r.seq.n_frames for r in recs)
     result = {"recordings": len(recs), "frames": int(frames), "persons": sorted(set(persons)),
               "query_persons": sorted({recs[ri].person for ri, _ in queries}),
               "protocol": protocol, "queries": len(queries), "queries_per_gesture": per_gesture,
-              "seed": seed, "methods": {}}
+              "seed": seed, "examples": examples,
+              "examples_choice": ("the query's own clip" if examples == 1 else
+                                  f"the query's own clip and one by each of {examples - 1} other persons"),
+              "methods": {}}
     for method in methods:
         mcfg = cfg[method] if isinstance(cfg, dict) else cfg
         idx = MotionIndex(method, mcfg)
@@ -298,15 +337,20 @@ def evaluate(recs: list[TaggedRecording], methods=METHODS, per_gesture: int = 10
         prog = progress_factory(f"query {method}") if progress_factory else None
         for n, (ri, k) in enumerate(queries):
             r = recs[ri]
-            a, b = query_span(r.tags, k, r.seq.rate_hz, r.seq.n_frames)
+            clip_spans = [(rj,) + query_span(recs[rj].tags, kj, recs[rj].seq.rate_hz, recs[rj].seq.n_frames)
+                          for rj, kj in clips[(ri, k)]]
             allowed = masks[ri]
-            exclude = (ri, a, b) if protocol == "thesis" else None
+            if protocol == "leave-one-person-out":
+                allowed = allowed & ~np.isin(persons, [recs[rj].person for rj, _ in clips[(ri, k)]])
+            excludes = clip_spans if protocol == "thesis" else []
             t1 = time.perf_counter()
-            spans = idx.query(feats[ri][0][a:b], allowed, exclude=exclude)
+            spans = idx.query_examples([feats[rj][0][a:b] for rj, a, b in clip_spans], allowed, excludes=excludes)
             q_ms.append(1e3 * (time.perf_counter() - t1))
             scored = score_ranking(spans, recs, r.gesture, allowed, mcfg.refine_top,
-                                   own=(ri, k) if protocol == "thesis" else None)
-            scored.update(query_person=r.person, gesture=r.gesture, recording=r.seq.source, tag=int(r.tags[k]))
+                                   own=clips[(ri, k)] if protocol == "thesis" else None)
+            scored.update(query_person=r.person, gesture=r.gesture, recording=r.seq.source, tag=int(r.tags[k]),
+                          clips=[{"recording": recs[rj].seq.source, "person": recs[rj].person, "start": a, "stop": b}
+                                 for rj, a, b in clip_spans])
             rows.append(scored)
             if prog:
                 prog(n + 1, len(queries))
