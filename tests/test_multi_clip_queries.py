@@ -8,6 +8,7 @@ import pytest
 
 from rmdb_runtime.motion.classify.evaluation import (TaggedRecording, choose_examples, evaluate, query_span,
                                                      score_ranking)
+from rmdb_runtime.motion.classify.match_web import fused_match_regions, match_regions, subsequence_dtw
 from rmdb_runtime.motion.classify.retrieval import MotionIndex, RetrievalConfig, Span, window_scores
 
 from synthetic_motion import RATE_HZ, wave_recording
@@ -53,13 +54,19 @@ def test_clips_of_two_styles_find_both_styles_planted_waves_first():
     assert found == {(r, e) for r in (2, 3) for e in EVENTS}
 
 
-def test_dp_methods_refuse_several_clips():
+def test_dp_methods_average_the_clips_costs_at_every_end_frame():
     rng = np.random.default_rng(4)
     recs = _recordings(rng, [2.0, 3.5], ["p01", "p02"])
     idx = MotionIndex("matchweb-f").build([r.seq for r in recs])
-    q = idx.query_features(recs[0].seq, 120, 180)
-    with pytest.raises(ValueError, match="histogram methods"):
-        idx.query_examples([q, q])
+    q1, q2 = (idx.query_features(recs[k].seq, *query_span(recs[k].tags, 1, RATE_HZ, 900)) for k in (0, 1))
+    assert idx.query_examples([q1]) == idx.query(q1)
+    d1, d2 = (np.ascontiguousarray(idx.recording_arrays(q, np.ones(len(q), bool), RATE_HZ)["dp"]) for q in (q1, q2))
+    data = idx.recording_arrays(*idx.features(recs[2].seq), RATE_HZ)
+    regions = fused_match_regions([d1, d2], data["dp"], data["valid"], min_len=len(d1) // 2)
+    mean = 0.5 * (subsequence_dtw(d1, data["dp"], data["valid"])[0] + subsequence_dtw(d2, data["dp"], data["valid"])[0])
+    assert len(regions) and np.allclose(regions[:, 2], mean[regions[:, 1].astype(int) - 1])
+    assert np.array_equal(fused_match_regions([d1], data["dp"], data["valid"], 20),
+                          match_regions(d1, data["dp"], data["valid"], 20))
 
 
 def test_scoring_leaves_out_every_clip_of_a_query():

@@ -90,9 +90,8 @@ def evaluate_retrieval(data: str, persons: str | None, method: str | None, per_g
     methods = parse_methods(method)
     if examples < 1:
         raise RmdbError(f"--examples: {examples} is out of range (at least 1)")
-    if examples > 1 and (protocol == "within-person" or set(methods) - {"bomf", "bof-p"}):
-        raise RmdbError("--examples > 1: several clips per query are fused by bomf and bof-p only, "
-                        "under leave-one-person-out or thesis (pass --method bomf,bof-p)")
+    if examples > 1 and protocol == "within-person":
+        raise RmdbError("--examples > 1 takes clips of other persons: use --protocol leave-one-person-out or thesis")
     if cross_validate:
         cache: dict = {}
         result = {"protocol": protocol, "data": str(directory), "recordings": len(recs),
@@ -451,7 +450,7 @@ def register(sub, common, common_without_config) -> None:
     de.add_argument("--levels", type=int, help="temporal pyramid levels L (default 2)")
     de.add_argument("--expand", type=int, help="bomf: re-rank with the K best spans as extra queries (default 0)")
     de.add_argument("--examples", type=int, default=1,
-                    help="clips per query (bomf, bof-p): the query's own and one by each of N-1 other "
+                    help="clips per query: the query's own and one by each of N-1 other "
                          "persons, their scores fused (default 1, the thesis)")
     add_json_option(de)
     de.set_defaults(func=cmd_evaluate)

@@ -81,8 +81,17 @@ def local_minima(cost: np.ndarray, radius: int) -> np.ndarray:
 def match_regions(query: np.ndarray, data: np.ndarray, valid: np.ndarray, min_len: int) -> np.ndarray:
     """Similar regions of `query` in `data`: (k, 3) rows of (start, stop, cost), best first.
     Regions shorter than `min_len` frames (a query collapsed onto a pose) are dropped."""
-    cost, start = subsequence_dtw(query, data, valid)
-    ends = local_minima(cost, max(1, len(query) // 2))
+    return fused_match_regions([query], data, valid, min_len)
+
+
+def fused_match_regions(queries: list[np.ndarray], data: np.ndarray, valid: np.ndarray, min_len: int) -> np.ndarray:
+    """`match_regions` for several clips of one motion (beyond the thesis): at every end frame
+    the clips' costs are averaged, and the regions are the local minima of that mean, each
+    starting where the first clip's match starts."""
+    curves = [subsequence_dtw(q, data, valid) for q in queries]
+    cost = curves[0][0] if len(curves) == 1 else np.mean([c for c, _ in curves], axis=0)
+    start = curves[0][1]
+    ends = local_minima(cost, max(1, len(queries[0]) // 2))
     rows = np.array([(start[j], j + 1, cost[j]) for j in ends if j + 1 - start[j] >= min_len],
                     dtype=np.float64).reshape(-1, 3)
     return rows[np.argsort(rows[:, 2], kind="stable")]

@@ -23,7 +23,7 @@ from ..mocap.marker_sequence import MarkerSequence
 from .bag_of_features import (BagOfFeatures, Factor, cumulative_weights, intersection_scores_quantised,
                               pyramid_histograms)
 from .features import A_FACTORS, M_FACTORS, FeatureConfig, motion_features, pose_features
-from .match_web import match_regions, refine_spans
+from .match_web import fused_match_regions, refine_spans
 
 METHODS = ("bomf", "matchweb-p", "matchweb-f", "bof-p")
 
@@ -266,13 +266,11 @@ class MotionIndex:
         """Several reference clips of one motion (a lab's examples, beyond the thesis) as one
         query: the histogram methods rank windows by the clips' mean eq. 3.9 score, and bomf's
         refinement orders the refined spans by their mean DP cost (the fusion `expand` uses),
-        the boundaries fitted to the first clip. `excludes` are the clips' own spans. With one
-        clip this is `query`. The DP methods take one clip."""
+        the boundaries fitted to the first clip; the DP methods average the clips' costs at
+        every end frame (`fused_match_regions`). `excludes` are the clips' own spans. With one
+        clip this is `query`."""
         if not qfeats:
             raise ValueError("a query needs at least one clip")
-        if len(qfeats) > 1 and self.method not in ("bomf", "bof-p"):
-            raise ValueError(f"{self.method}: several clips per query are fused by the histogram "
-                             f"methods only (bomf, bof-p)")
         n = self.n_recordings
         allowed = np.ones(n, bool) if allowed is None else np.asarray(allowed, bool)
         excludes = list(excludes)
@@ -282,7 +280,7 @@ class MotionIndex:
             need = None if not top else top + EXCLUDE_MARGIN + (self.cfg.refine_top if self.cfg.refine else 0)
             spans = self._query_windows(qfeats, allowed, excludes, need)
         else:
-            spans = self._query_dp(qfeats[0], allowed, excludes[0] if excludes else None)
+            spans = self._query_dp(qfeats, allowed, excludes)
         for ex in excludes:
             spans = [s for s in spans if not _same_motion(s, ex, self.cfg.max_overlap)]
         return spans[:top] if top else spans
@@ -384,23 +382,23 @@ class MotionIndex:
         order = np.argsort(fused, kind="stable")
         return [Span(refined[i].recording, refined[i].start, refined[i].stop, -float(fused[i])) for i in order]
 
-    def _query_dp(self, qfeat, allowed, exclude) -> list[Span]:
-        q = np.ascontiguousarray(self._dp_features(qfeat).astype(np.float32))
-        min_len = max(2, int(self.cfg.min_match_share * len(q)))
+    def _query_dp(self, qfeats, allowed, excludes) -> list[Span]:
+        qs = [np.ascontiguousarray(self._dp_features(q).astype(np.float32)) for q in qfeats]
+        min_len = max(2, int(self.cfg.min_match_share * len(qs[0])))
         rows = []
         for k in range(self.n_recordings):
             if not allowed[k]:
                 continue
             o, n = self.rec_offset_[k], self.rec_len_[k]
-            reg = match_regions(q, self.dp_all_[o:o + n], self.valid_all_[o:o + n], min_len)
+            reg = fused_match_regions(qs, self.dp_all_[o:o + n], self.valid_all_[o:o + n], min_len)
             if len(reg):
                 rows.append(np.column_stack([np.full(len(reg), k), reg]))
         if not rows:
             return []
         allr = np.concatenate(rows)
         meta = allr[:, :3].astype(np.int64)
-        if exclude is not None:
-            allr[_overlapping(meta, exclude, self.cfg.max_overlap), 3] = np.inf
+        for ex in excludes:
+            allr[_overlapping(meta, ex, self.cfg.max_overlap), 3] = np.inf
         order = np.argsort(allr[:, 3], kind="stable")
         order = order[np.isfinite(allr[order, 3])]
         keep = _suppress(order, meta, self.n_recordings, self.cfg.max_overlap)
