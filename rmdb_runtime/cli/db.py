@@ -96,7 +96,7 @@ def evaluate_retrieval(data: str, persons: str | None, method: str | None, per_g
         cache: dict = {}
         result = {"protocol": protocol, "data": str(directory), "recordings": len(recs),
                   "frames": int(sum(r.seq.n_frames for r in recs)), "persons": sorted({r.person for r in recs}),
-                  "queries_per_gesture": per_gesture, "seed": seed,
+                  "queries_per_gesture": per_gesture, "seed": seed, "examples": examples,
                   "cross_validation": "nested leave-one-person-out: per held-out person, each method's "
                                       "settings are chosen on the others' queries and database only, "
                                       "then scored on the held-out person's queries",
