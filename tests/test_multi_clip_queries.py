@@ -100,3 +100,13 @@ def test_examples_are_other_persons_clips_and_leave_one_person_out_searches_none
         assert not clip_persons & set(q["by_person"])                # no clip's person is searched
     with pytest.raises(ValueError, match="within-person"):
         evaluate(recs, ["bomf"], per_gesture=1, protocol="within-person", examples=2)
+
+
+def test_cli_refuses_examples_it_cannot_honour_before_reading_any_data(tmp_path):
+    from rmdb_runtime.cli.db import evaluate_retrieval
+    from rmdb_runtime.errors import RmdbError
+
+    with pytest.raises(RmdbError, match="--examples: 0"):
+        evaluate_retrieval(f"msrc12:{tmp_path}", None, "bomf", 1, 0, examples=0)
+    with pytest.raises(RmdbError, match="--examples > 1 takes clips of other persons"):
+        evaluate_retrieval(f"msrc12:{tmp_path}", None, "bomf", 1, 0, protocol="within-person", examples=2)

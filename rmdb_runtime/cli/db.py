@@ -71,6 +71,10 @@ def evaluate_retrieval(data: str, persons: str | None, method: str | None, per_g
     fmt, directory = parse_source(data)
     if fmt != "msrc12":
         raise RmdbError(f"--data: evaluation needs tagged recordings, msrc12:DIR (got {fmt}:)")
+    if examples < 1:
+        raise RmdbError(f"--examples: {examples} is out of range (at least 1)")
+    if examples > 1 and protocol == "within-person":
+        raise RmdbError("--examples > 1 takes clips of other persons: use --protocol leave-one-person-out or thesis")
     t0 = time.perf_counter()
     recs, skipped = load_msrc12(directory, parse_persons(persons), progress=Progress("load"))
     load_s = time.perf_counter() - t0
@@ -88,10 +92,6 @@ def evaluate_retrieval(data: str, persons: str | None, method: str | None, per_g
         except ValueError as exc:
             raise RmdbError(f"--assignment/--soft-width: {exc}") from None
     methods = parse_methods(method)
-    if examples < 1:
-        raise RmdbError(f"--examples: {examples} is out of range (at least 1)")
-    if examples > 1 and protocol == "within-person":
-        raise RmdbError("--examples > 1 takes clips of other persons: use --protocol leave-one-person-out or thesis")
     if cross_validate:
         cache: dict = {}
         result = {"protocol": protocol, "data": str(directory), "recordings": len(recs),
