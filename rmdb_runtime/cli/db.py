@@ -59,7 +59,7 @@ def evaluate_retrieval(data: str, persons: str | None, method: str | None, per_g
                        refine: bool = True, k_m: int | None = None, k_a: int | None = None,
                        levels: int | None = None, expand: int | None = None,
                        protocol: str = "leave-one-person-out", assignment: str | None = None,
-                       soft_width: float = 5.0, cross_validate: bool = False) -> dict:
+                       soft_width: float = 5.0, cross_validate: bool = False, examples: int = 1) -> dict:
     from dataclasses import replace
 
     from ..motion.classify.cross_validation import nested_person_cv
@@ -71,6 +71,10 @@ def evaluate_retrieval(data: str, persons: str | None, method: str | None, per_g
     fmt, directory = parse_source(data)
     if fmt != "msrc12":
         raise RmdbError(f"--data: evaluation needs tagged recordings, msrc12:DIR (got {fmt}:)")
+    if examples < 1:
+        raise RmdbError(f"--examples: {examples} is out of range (at least 1)")
+    if examples > 1 and protocol == "within-person":
+        raise RmdbError("--examples > 1 takes clips of other persons: use --protocol leave-one-person-out or thesis")
     t0 = time.perf_counter()
     recs, skipped = load_msrc12(directory, parse_persons(persons), progress=Progress("load"))
     load_s = time.perf_counter() - t0
@@ -92,7 +96,7 @@ def evaluate_retrieval(data: str, persons: str | None, method: str | None, per_g
         cache: dict = {}
         result = {"protocol": protocol, "data": str(directory), "recordings": len(recs),
                   "frames": int(sum(r.seq.n_frames for r in recs)), "persons": sorted({r.person for r in recs}),
-                  "queries_per_gesture": per_gesture, "seed": seed,
+                  "queries_per_gesture": per_gesture, "seed": seed, "examples": examples,
                   "cross_validation": "nested leave-one-person-out: per held-out person, each method's "
                                       "settings are chosen on the others' queries and database only, "
                                       "then scored on the held-out person's queries",
@@ -100,11 +104,13 @@ def evaluate_retrieval(data: str, persons: str | None, method: str | None, per_g
         for m in methods:
             try:
                 result["methods"][m] = nested_person_cv(recs, m, protocol, per_gesture, seed, cfg,
-                                                        progress=Progress(f"cv {m}"), feature_cache=cache)
+                                                        progress=Progress(f"cv {m}"), feature_cache=cache,
+                                                        examples=examples)
             except ValueError as exc:
                 raise RmdbError(f"--cross-validate: {exc}") from None
     else:
-        result = evaluate(recs, methods, per_gesture, seed, cfg, progress_factory=Progress, protocol=protocol)
+        result = evaluate(recs, methods, per_gesture, seed, cfg, progress_factory=Progress, protocol=protocol,
+                          examples=examples)
         # not cross-validated: the defaults were chosen (issue 5) on the shared persons themselves
         result["tuned_on"] = "RetrievalConfig defaults (issue 5: msrc12 p01 p03 p04 p05 p08) and any flags given"
         result["scored_on"] = result["query_persons"]
@@ -250,7 +256,7 @@ def cmd_evaluate(args) -> int:
                                 args.seed, refine=not args.no_refine, k_m=args.k_m, k_a=args.k_a,
                                 levels=args.levels, expand=args.expand, protocol=args.protocol,
                                 assignment=args.assignment, soft_width=args.soft_width,
-                                cross_validate=args.cross_validate)
+                                cross_validate=args.cross_validate, examples=args.examples)
     for m, v in result["methods"].items():
         if "folds" in v:
             chosen = ", ".join(f"{f['scored_on'][0]}: {f['chosen']}" for f in v["folds"])
@@ -443,6 +449,9 @@ def register(sub, common, common_without_config) -> None:
     de.add_argument("--k-a", type=int, help="clusters per appearance factor (default 6)")
     de.add_argument("--levels", type=int, help="temporal pyramid levels L (default 2)")
     de.add_argument("--expand", type=int, help="bomf: re-rank with the K best spans as extra queries (default 0)")
+    de.add_argument("--examples", type=int, default=1,
+                    help="clips per query: the query's own and one by each of N-1 other "
+                         "persons, their scores fused (default 1, the thesis)")
     add_json_option(de)
     de.set_defaults(func=cmd_evaluate)
 

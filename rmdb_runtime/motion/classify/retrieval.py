@@ -23,7 +23,7 @@ from ..mocap.marker_sequence import MarkerSequence
 from .bag_of_features import (BagOfFeatures, Factor, cumulative_weights, intersection_scores_quantised,
                               pyramid_histograms)
 from .features import A_FACTORS, M_FACTORS, FeatureConfig, motion_features, pose_features
-from .match_web import match_regions, refine_spans
+from .match_web import fused_match_regions, refine_spans
 
 METHODS = ("bomf", "matchweb-p", "matchweb-f", "bof-p")
 
@@ -261,26 +261,43 @@ class MotionIndex:
         """Ranked spans for a query's features; `allowed` masks recordings (leave-one-out);
         `exclude` = (recording, start, stop) is the query's own span, never returned (nor any
         window that overlaps it as much as two spans that suppression would call one)."""
+        return self.query_examples([qfeat], allowed, top, [] if exclude is None else [exclude])
+
+    def query_examples(self, qfeats: list[np.ndarray], allowed: np.ndarray | None = None,
+                       top: int | None = None, excludes=()) -> list[Span]:
+        """Several reference clips of one motion (a lab's examples, beyond the thesis) as one
+        query: the histogram methods rank windows by the clips' mean eq. 3.9 score, and bomf's
+        refinement orders the refined spans by their mean DP cost (the fusion `expand` uses),
+        the boundaries fitted to the first clip; the DP methods average the clips' costs at
+        every end frame (`fused_match_regions`). `excludes` are the clips' own spans. With one
+        clip this is `query`."""
+        if not qfeats:
+            raise ValueError("a query needs at least one clip")
         n = self.n_recordings
         allowed = np.ones(n, bool) if allowed is None else np.asarray(allowed, bool)
+        excludes = list(excludes)
         if self.method in ("bomf", "bof-p"):
             # with `top`, only the spans that can reach it are made: the refined head and `top`
             # more (a margin for what the exclusion drops after refinement)
             need = None if not top else top + EXCLUDE_MARGIN + (self.cfg.refine_top if self.cfg.refine else 0)
-            spans = self._query_windows(qfeat, allowed, exclude, need)
+            spans = self._query_windows(qfeats, allowed, excludes, need)
         else:
-            spans = self._query_dp(qfeat, allowed, exclude)
-        if exclude is not None:
-            spans = [s for s in spans if not _same_motion(s, exclude, self.cfg.max_overlap)]
+            spans = self._query_dp(qfeats, allowed, excludes)
+        for ex in excludes:
+            spans = [s for s in spans if not _same_motion(s, ex, self.cfg.max_overlap)]
         return spans[:top] if top else spans
 
-    def _query_windows(self, qfeat, allowed, exclude, need: int | None = None) -> list[Span]:
+    def _query_windows(self, qfeats, allowed, excludes, need: int | None = None) -> list[Span]:
         cfg = self.cfg
-        scores = self._window_scores(qfeat)
+        scores = self._window_scores(qfeats[0])
+        for q in qfeats[1:]:
+            scores += self._window_scores(q)
+        if len(qfeats) > 1:
+            scores /= len(qfeats)
         if not allowed.all():               # else meta's pages are not read (a mapped index)
             scores[~allowed[self.meta_[:, 0]]] = -np.inf
-        if exclude is not None:
-            scores[_overlapping(self.meta_, exclude, cfg.max_overlap)] = -np.inf
+        for ex in excludes:
+            scores[_overlapping(self.meta_, ex, cfg.max_overlap)] = -np.inf
         cap = self.cfg.max_candidates
         cost = np.negative(scores, out=scores)      # in place: no second array over every window
         if cap and len(cost) > cap:     # only the best windows can survive suppression anyway
@@ -294,7 +311,7 @@ class MotionIndex:
         keep = _suppress(np.arange(len(order)), meta, self.n_recordings, cfg.max_overlap, limit=need)
         spans = [Span(int(meta[j, 0]), int(meta[j, 1]), int(meta[j, 2]), float(scores[order[j]])) for j in keep]
         if self.method == "bomf" and cfg.refine:
-            spans = self._refine(qfeat, spans)
+            spans = self._refine(qfeats, spans)
         return spans
 
     def _window_scores(self, qfeat) -> np.ndarray:
@@ -346,20 +363,22 @@ class MotionIndex:
         res[:, :2] += a[:, None]
         return res
 
-    def _refine(self, qfeat, spans: list[Span]) -> list[Span]:
+    def _refine(self, qfeats, spans: list[Span]) -> list[Span]:
         """Coarse-to-fine (3.4.2): the histograms limit the search to the best `refine_top`
         windows; DP matching then fits each one's boundaries and, with `rerank`, its cost
-        orders them (Match Web's similarity, inside the region the histograms found)."""
+        orders them (Match Web's similarity, inside the region the histograms found). Several
+        clips: each one's cost, averaged; the boundaries are the first clip's."""
         if not spans:
             return spans
-        q = np.ascontiguousarray(self._dp_features(qfeat).astype(np.float32))
-        margin = int(round(self.cfg.refine_margin_s * self.rate_hz_))
-        min_len = max(2, int(self.cfg.min_match_share * len(q)))
         head = spans[:self.cfg.refine_top]
         rows = np.array([(s.recording, s.start, s.stop) for s in head], dtype=np.int64)
-        res = self._refine_regions(q, rows, margin, min_len)
+        margin = int(round(self.cfg.refine_margin_s * self.rate_hz_))
+        fits = [self._dp_match(np.ascontiguousarray(self._dp_features(q).astype(np.float32)), rows, margin)
+                for q in qfeats]
+        res = fits[0]
+        cost = res[:, 2] if len(fits) == 1 else _mean_costs([f[:, 2] for f in fits])
         refined = [Span(s.recording, int(a), int(b), s.score if not self.cfg.rerank else -float(c))
-                   for s, (a, b, c) in zip(head, res)]
+                   for s, (a, b), c in zip(head, res[:, :2], cost)]
         if self.cfg.rerank:
             order = np.argsort([-x.score for x in refined], kind="stable")
             refined = [refined[i] for i in order]
@@ -374,6 +393,11 @@ class MotionIndex:
             return refined + tail
         return refined + spans[self.cfg.refine_top:]
 
+    def _dp_match(self, q: np.ndarray, rows: np.ndarray, margin: int) -> np.ndarray:
+        """DP features `q` matched inside each (recording, start, stop) row -> (start, stop, cost)."""
+        min_len = max(2, int(self.cfg.min_match_share * len(q)))
+        return self._refine_regions(q, rows, margin, min_len)
+
     def _expand(self, refined: list[Span]) -> list[Span]:
         """Pseudo-relevance feedback (beyond the thesis): the `expand` best refined spans, other
         people's performances of what the query most likely is, each DP-match the refined
@@ -384,36 +408,41 @@ class MotionIndex:
         costs = [np.array([-s.score for s in refined])]
         for s in refined[:self.cfg.expand]:
             q, _ = self._frame_ranges(np.array([self.rec_offset_[s.recording] + s.start]), np.array([s.stop - s.start]))
-            min_len = max(2, int(self.cfg.min_match_share * len(q)))
-            costs.append(self._refine_regions(np.ascontiguousarray(q), rows, margin, min_len)[:, 2])
-        c = np.vstack(costs)
-        with np.errstate(invalid="ignore"):
-            fused = np.nanmean(np.where(np.isfinite(c), c, np.nan), axis=0)
-        fused = np.where(np.isfinite(fused), fused, np.inf)
+            costs.append(self._dp_match(np.ascontiguousarray(q), rows, margin)[:, 2])
+        fused = _mean_costs(costs)
         order = np.argsort(fused, kind="stable")
         return [Span(refined[i].recording, refined[i].start, refined[i].stop, -float(fused[i])) for i in order]
 
-    def _query_dp(self, qfeat, allowed, exclude) -> list[Span]:
-        q = np.ascontiguousarray(self._dp_features(qfeat).astype(np.float32))
-        min_len = max(2, int(self.cfg.min_match_share * len(q)))
+    def _query_dp(self, qfeats, allowed, excludes) -> list[Span]:
+        qs = [np.ascontiguousarray(self._dp_features(q).astype(np.float32)) for q in qfeats]
+        min_len = max(2, int(self.cfg.min_match_share * len(qs[0])))
         rows = []
         for k in range(self.n_recordings):
             if not allowed[k]:
                 continue
             o, n = self.rec_offset_[k], self.rec_len_[k]
-            reg = match_regions(q, self.dp_all_[o:o + n], self.valid_all_[o:o + n], min_len)
+            reg = fused_match_regions(qs, self.dp_all_[o:o + n], self.valid_all_[o:o + n], min_len)
             if len(reg):
                 rows.append(np.column_stack([np.full(len(reg), k), reg]))
         if not rows:
             return []
         allr = np.concatenate(rows)
         meta = allr[:, :3].astype(np.int64)
-        if exclude is not None:
-            allr[_overlapping(meta, exclude, self.cfg.max_overlap), 3] = np.inf
+        for ex in excludes:
+            allr[_overlapping(meta, ex, self.cfg.max_overlap), 3] = np.inf
         order = np.argsort(allr[:, 3], kind="stable")
         order = order[np.isfinite(allr[order, 3])]
         keep = _suppress(order, meta, self.n_recordings, self.cfg.max_overlap)
         return [Span(int(meta[i, 0]), int(meta[i, 1]), int(meta[i, 2]), -float(allr[i, 3])) for i in keep]
+
+
+def _mean_costs(costs: list[np.ndarray]) -> np.ndarray:
+    """The mean of several DP costs of the same spans, over the finite ones (inf: none fits)."""
+    c = np.vstack(costs)
+    finite = np.isfinite(c)
+    n = finite.sum(axis=0)
+    total = np.where(finite, c, 0.0).sum(axis=0)
+    return np.where(n > 0, total / np.maximum(n, 1), np.inf)
 
 
 def window_histograms(bag: BagOfFeatures, feat: np.ndarray, valid: np.ndarray, rate_hz: float,
