@@ -179,6 +179,12 @@ class SpeechConfig:
     whisper_threads: int = setting(2, "CPU threads of Whisper's decoder", min=1, max=64)
     whisper_min_speech_prob: float = setting(0.4, "Whisper: a window less likely speech gives no words",
                                              min=0.0, max=1.0)
+    whisper_phrase_candidates: int = setting(4, "Whisper: this many of the rules' phrases that sound like "
+                                                "the free reading are scored against the audio; 0: off", min=0, max=32)
+    whisper_min_likelihood: float = setting(0.6, "Whisper: a scored phrase replaces the free reading at this "
+                                                 "likelihood per token relative to it", min=0.0, max=1.0)
+    whisper_prior_weight: float = setting(0.5, "Whisper: how much of a text's score given silence is "
+                                               "discounted when phrases are scored (0..1)", min=0.0, max=1.0)
     device: str | None = setting(None, "sounddevice input device (name or index); null: the default")
     vad_window_s: float = setting(0.3, "end-of-utterance detection window", gt=0.0)
     vad_ratio: float = setting(0.9, "share of silent frames that ends an utterance", gt=0.0, lt=1.0)

@@ -225,7 +225,8 @@ def decode_clips(clips: list[Clip], rec) -> list[dict]:
                 conf[w] = max(conf.get(w, 0.0), v)
         rows.append({"id": c.id, "condition": c.condition, "fold": c.fold, "reference": c.text,
                      "hypothesis": " ".join(u.text for u in utts), "confidences": conf,
-                     "readings": [(u.text, u.confidences, u.phrase_text, u.phrase_agreement) for u in utts],
+                     "readings": [(u.lm_text or u.text if u.phrase_scores else u.text, u.confidences,
+                                   u.phrase_text, u.phrase_agreement, u.phrase_scores) for u in utts],
                      "expected": list(c.keywords), "decode_latency_s": lat,
                      "decode_s": time.perf_counter() - t0, "audio_s": len(pcm) / (2 * SAMPLE_RATE_HZ)})
     return rows
@@ -301,6 +302,7 @@ class Decoding:
 GRID_KEYS = {"prompt": ("whisper", "prompt", str), "beam": ("whisper", "beam_size", int),
              "window_min": ("whisper", "window_min_frames", int), "window_pad": ("whisper", "window_pad_frames", int),
              "speech_prob": ("whisper", "min_speech_prob", float),
+             "phrases": ("whisper", "phrase_candidates", int),
              "vad_window": ("endpoint", "window_s", float), "vad_ratio": ("endpoint", "ratio", float),
              "speculate": ("endpoint", "speculate_s", float)}
 
@@ -349,14 +351,22 @@ def decode_parallel(clips: list[Clip], decoding: Decoding, vocabulary, jobs: int
 NEVER_KEEP = 2.0   # an agreement threshold no reading reaches: the language model's reading only
 
 
-def with_agreement(rows: list[dict], min_agreement: float) -> list[dict]:
+def with_agreement(rows: list[dict], min_agreement) -> list[dict]:
     """The rows as the recogniser would have read them with this `min_agreement`
-    (sensors/phrase_grammar.py): decoded once with the phrase reading recorded, not kept."""
+    (sensors/phrase_grammar.py), or for whisper's forced scoring this (prior weight,
+    minimum likelihood) (sensors/phrase_scoring.py): decoded once with the phrase reading
+    (whisper: the phrases' scores) recorded, not kept."""
+    from ..sensors.phrase_scoring import choose
+
     out = []
     for r in rows:
         texts, conf = [], {}
-        for text, c, phrase, agree in r["readings"]:
-            if phrase and agree is not None and agree >= min_agreement:
+        for text, c, phrase, agree, scores in r["readings"]:
+            if scores and isinstance(min_agreement, tuple):
+                (phrase, agree), min_agreement_now = choose(scores, min_agreement[0]), min_agreement[1]
+            else:
+                min_agreement_now = min_agreement[1] if isinstance(min_agreement, tuple) else min_agreement
+            if phrase and agree is not None and agree >= min_agreement_now:
                 text, c = phrase, dict.fromkeys(phrase.split(), agree)
             texts.append(text)
             for w, v in c.items():
@@ -367,6 +377,10 @@ def with_agreement(rows: list[dict], min_agreement: float) -> list[dict]:
 
 CONFIDENCE_GRID = (0.0, 0.1, 0.2, 0.3, 0.5)
 AGREEMENT_GRID = (NEVER_KEEP, 1.0, 0.75, 0.5, 0.3, 0.0)
+# whisper's forced scoring: (prior weight, the phrase's likelihood per token relative to the
+# free reading's) (sensors/phrase_scoring.choose)
+LIKELIHOOD_GRID = (NEVER_KEEP,) + tuple((w, m) for w in (0.0, 0.25, 0.5, 0.75, 1.0)
+                                        for m in (1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3))
 FALSE_RULE_COST = 2.0   # tuning objective: recall - 2 x false-rule rate
 
 
@@ -427,6 +441,10 @@ def run(data: str | None = None, backend: str = "pocketsphinx", vosk_model: str 
     # the phrase reading is recorded, never kept, while decoding; each agreement threshold is
     # then applied afterwards (with_agreement), so one decoding pass serves the whole grid
     bias = BiasSettings(phrase_weight, general_share, phrase_grammar=phrase_grammar, min_agreement=NEVER_KEEP)
+    forced = backend == "whisper" and whisper.phrase_candidates > 0
+    if forced:   # whisper's scored phrase likewise: recorded, applied afterwards
+        min_agreement = (whisper.prior_weight, whisper.min_likelihood)
+        whisper = replace(whisper, min_likelihood=NEVER_KEEP)
     base = Decoding(backend, vosk_model, bias, endpoint, whisper)
     decodings = {d.label(): d for d in [base] + [grid_entry(spec, base) for spec in grid]}
     decoded = {label: decode_parallel(clips, d, None if general else vocabulary, jobs)
@@ -436,19 +454,20 @@ def run(data: str | None = None, backend: str = "pocketsphinx", vosk_model: str 
     report.update(summarize(scored))
     report["settings"] = dict(asdict(bias), min_confidence=min_confidence, decoding=base.label(),
                               endpoint=asdict(endpoint), whisper=asdict(whisper) if backend == "whisper" else None,
-                              min_agreement=min_agreement if phrase_grammar else None)
+                              min_agreement=min_agreement if phrase_grammar or forced else None)
     report["per_condition"] = by_condition(scored)
     if len(decoded) > 1:
         report["grid"] = {label: summarize(score_rows(r, vocabulary, rules, min_confidence))
                           for label, r in decoded.items()}
     if tune:
-        report["cross_validation"] = cross_validate(decoded, vocabulary, rules,
-                                                    AGREEMENT_GRID if phrase_grammar else (NEVER_KEEP,))
-        if phrase_grammar:   # the same decoding pass without the phrase reading: the baseline
+        grid_of = LIKELIHOOD_GRID if forced else AGREEMENT_GRID if phrase_grammar else (NEVER_KEEP,)
+        report["cross_validation"] = cross_validate(decoded, vocabulary, rules, grid_of)
+        if phrase_grammar or forced:   # the same decoding pass without the phrase reading: the baseline
             report["cross_validation_model_only"] = cross_validate(decoded, vocabulary, rules)
     if live_dir:
         first = [c for c in clips if c.condition == CONDITIONS[0].name] or clips
-        report["live"] = live(first, Path(live_dir), base)
+        report["live"] = live(first, Path(live_dir), replace(base, whisper=replace(
+            whisper, min_likelihood=min_agreement[1])) if forced else base)
     report["clips_detail"] = [{k: r[k] for k in ("condition", "id", "hypothesis", "expected", "found", "false", "rule")}
                               | {"readings": r["readings"]}
                               for r in scored]
@@ -492,7 +511,10 @@ def live(clips: list[Clip], workdir: Path, decoding: Decoding = Decoding()) -> d
                                 "speech.speculate_s": e.speculate_s, "speech.whisper_prompt": w.prompt,
                                 "speech.whisper_window_min_frames": w.window_min_frames,
                                 "speech.whisper_window_pad_frames": w.window_pad_frames,
-                                "speech.whisper_beam_size": w.beam_size, "rules.idle_s": 1e6})
+                                "speech.whisper_beam_size": w.beam_size,
+                                "speech.whisper_phrase_candidates": w.phrase_candidates,
+                                "speech.whisper_min_likelihood": w.min_likelihood,
+                                "speech.whisper_prior_weight": w.prior_weight, "rules.idle_s": 1e6})
 
     audio_s = len(read_pcm(wav)) / (2 * SAMPLE_RATE_HZ)
 

@@ -57,7 +57,9 @@ def _speech(args) -> dict:
                phrase_grammar=args.phrase_grammar, min_agreement=args.min_agreement, jobs=args.jobs,
                endpoint=EndpointConfig(args.vad_window_s, args.vad_ratio, args.vad_mode, args.speculate_s),
                whisper=WhisperSettings(args.whisper_model, args.whisper_prompt, args.whisper_window_min,
-                                       args.whisper_window_pad, args.whisper_beam),
+                                       args.whisper_window_pad, args.whisper_beam,
+                                       phrase_candidates=args.whisper_phrases, min_likelihood=args.min_likelihood,
+                                       prior_weight=args.prior_weight),
                grid=tuple(args.grid or ()))
 
 
@@ -159,6 +161,10 @@ def register(sub, common) -> None:
     bs.add_argument("--whisper-window-min", type=int, default=600, help="speech.whisper_window_min_frames")
     bs.add_argument("--whisper-window-pad", type=int, default=100, help="speech.whisper_window_pad_frames")
     bs.add_argument("--whisper-beam", type=int, default=1, help="speech.whisper_beam_size")
+    bs.add_argument("--whisper-phrases", type=int, default=4,
+                    help="speech.whisper_phrase_candidates: phrases scored against the audio (0: off)")
+    bs.add_argument("--min-likelihood", type=float, default=0.6, help="speech.whisper_min_likelihood")
+    bs.add_argument("--prior-weight", type=float, default=0.5, help="speech.whisper_prior_weight")
     bs.add_argument("--vad-window-s", type=float, default=0.3, help="speech.vad_window_s")
     bs.add_argument("--vad-ratio", type=float, default=0.9, help="speech.vad_ratio")
     bs.add_argument("--vad-mode", type=int, default=1, help="speech.vad_mode")

@@ -50,6 +50,7 @@ class Utterance:
     phrase_text: str = ""                 # the phrase grammar's reading (sensors/phrase_grammar.py)
     phrase_agreement: float | None = None  # its word agreement with the language model's reading
     lm_text: str = ""                     # the language model's reading, when the phrase was kept
+    phrase_scores: object = None          # whisper's forced scores (phrase_scoring.PhraseScores)
 
     @property
     def confidences(self) -> dict[str, float]:

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..interaction.keywords import normalize
 from .speech import EndpointConfig, Recognizer, SpeechError, Utterance, Word
 
 FULL_WINDOW_FRAMES = 3000      # Whisper's 30 s input (10 ms mel frames)
@@ -39,6 +40,18 @@ MAX_NEW_TOKENS = 64            # a visitor's sentence; stops a hallucinated loop
 PHRASE_EXAMPLES = 12           # example sentences in the `phrases` prompt
 WARM_UP_SAMPLES = 16000        # one second of silence decoded at start
 LOOP_REPEATS = 3               # a word sequence said this many times in a row is a decoding loop
+SCORE_PAD_FRAMES = 50          # forced scoring: 0.5 s of the window after the utterance
+MIN_TOKEN_PROB = 1e-9          # a token probability floor before the log (int8 rounding gives 0)
+
+
+@dataclass(frozen=True)
+class Reading:
+    """What Whisper heard in one utterance: the free reading, its confidence, and the forced
+    scores of the phrases that sound like it (module docstring)."""
+
+    text: str
+    confidence: float
+    scores: object = None     # phrase_scoring.PhraseScores; None: no phrase scored
 
 
 @dataclass(frozen=True)
@@ -52,6 +65,9 @@ class WhisperSettings:
     beam_size: int = 1                # 1: greedy
     cpu_threads: int = 2
     min_speech_prob: float = 0.4      # a window Whisper thinks holds no speech gives no words
+    phrase_candidates: int = 4        # the rules' phrases scored against the audio per utterance (0: off)
+    min_likelihood: float = 0.6       # a scored phrase replaces the free reading at this relative likelihood
+    prior_weight: float = 0.5         # how much of a text's score given silence is discounted (phrase_scoring.choose)
 
     def __post_init__(self):
         if self.prompt not in PROMPTS:
@@ -121,6 +137,14 @@ def collapse_repeats(words: list[str], repeats: int = LOOP_REPEATS) -> list[str]
     return out
 
 
+def scored_phrases(vocabulary) -> list[tuple[str, ...]]:
+    """What forced scoring chooses among: the phrases rules declare (listens_for, places),
+    and the other phrases of three words or more their code scores ("who made you"), each
+    name slot filled by every known name; shorter fragments ("your name", "i am") are parts
+    of sentences, not readings of one."""
+    return sorted(set(vocabulary.declared_sentences()) | {p for p in vocabulary.sentences() if len(p) >= 3})
+
+
 def written(words: tuple[str, ...], names) -> str:
     """A normalised phrase as a sentence: capital first letter, names and "I" capitalised."""
     text = " ".join(w.capitalize() if w in names or w == "i" else w for w in words)
@@ -155,10 +179,19 @@ class WhisperRecognizer(Recognizer):
         self.prompt = ""
         self._prompt_tokens: list[int] = []
         self.vocabulary_key = None
-        self._speculation: tuple[str, float] | None = None
+        self._phrases: list[tuple[str, ...]] = []   # what forced scoring chooses among
+        self._phrase_set: frozenset[tuple[str, ...]] = frozenset()
+        self._names: frozenset[str] = frozenset()
+        self._prior: dict[str, float] = {}          # a written phrase -> its score given silence
+        self._silence_enc: dict[int, np.ndarray] = {}
+        self._speculation: Reading | None = None
         self.speculations_used = 0
         # the first decode allocates CTranslate2's buffers (measured ~0.4 s more): not on a visitor's question
         self.transcribe(bytes(2 * WARM_UP_SAMPLES))
+        s = self.settings
+        if s.phrase_candidates:   # forced scoring's first pass and the silence it compares with, likewise
+            n = window_frames(0, s.window_min_frames, s.window_pad_frames)
+            self.token_log_probs([self._silence(n)], n // 2 * 2, ["Hello."])
 
     def _tokenizer(self):
         from faster_whisper.tokenizer import Tokenizer
@@ -173,14 +206,18 @@ class WhisperRecognizer(Recognizer):
         if vocabulary.key() == self.vocabulary_key:
             return
         self.set_prompt(prompt_text(vocabulary, self.settings.prompt, load_stop_words("en")))
+        self._phrases = scored_phrases(vocabulary)
+        self._phrase_set = frozenset(self._phrases)
+        self._prior = {}    # the prompt changed: so did every prior
+        self._names = vocabulary.names
         self.vocabulary_key = vocabulary.key()
 
     def set_prompt(self, text: str) -> None:
         self.prompt = text
         self._prompt_tokens = self.tokenizer.encode(" " + text.strip())[:MAX_PROMPT_TOKENS] if text else []
 
-    def transcribe(self, pcm: bytes) -> tuple[str, float]:
-        """(text, confidence) of one utterance's 16 kHz PCM."""
+    def encode(self, pcm: bytes):
+        """(Whisper's encoder output, the window's mel frames) of one utterance's 16 kHz PCM."""
         s = self.settings
         audio = np.frombuffer(pcm, dtype="<i2").astype(np.float32) / 32768.0
         fe = self.model.feature_extractor
@@ -189,37 +226,99 @@ class WhisperRecognizer(Recognizer):
         need = n * fe.hop_length
         audio = np.pad(audio, (0, max(0, need - len(audio))))[:need]
         feats = fe(audio)[:, :n]
-        enc = self.model.model.encode(self._ct2.StorageView.from_array(np.ascontiguousarray(feats[None])))
+        return self.model.model.encode(self._ct2.StorageView.from_array(np.ascontiguousarray(feats[None]))), n
+
+    def _prefix(self) -> list[int]:
+        """The previous-text prompt (the vocabulary) and the start of transcript."""
         tok = self.tokenizer
-        prompt = ([tok.sot_prev] + self._prompt_tokens if self._prompt_tokens else []) + \
-            list(tok.sot_sequence) + [tok.no_timestamps]
-        res = self.model.model.generate(enc, [prompt], beam_size=s.beam_size, return_scores=True,
+        return ([tok.sot_prev] + self._prompt_tokens if self._prompt_tokens else []) + list(tok.sot_sequence)
+
+    def transcribe(self, pcm: bytes) -> tuple[str, float]:
+        """(text, confidence) of one utterance's 16 kHz PCM."""
+        return self._free_reading(self.encode(pcm)[0])
+
+    def _free_reading(self, enc) -> tuple[str, float]:
+        tok = self.tokenizer
+        prompt = self._prefix() + [tok.no_timestamps]
+        res = self.model.model.generate(enc, [prompt], beam_size=self.settings.beam_size, return_scores=True,
                                         return_no_speech_prob=True,
                                         max_length=len(prompt) + MAX_NEW_TOKENS,   # the prompt counts
                                         suppress_blank=True, suppress_tokens=[-1])[0]
         ids = [t for t in res.sequences_ids[0] if t < tok.eot]
         speech_p = 1.0 - float(res.no_speech_prob)
-        if speech_p < s.min_speech_prob:
+        if speech_p < self.settings.min_speech_prob:
             return "", 0.0
         return tok.decode(ids).strip(), math.exp(float(res.scores[0])) * speech_p
 
+    def _silence(self, n_frames: int):
+        """The encoder output of silence in an `n_frames` window (cached per window length)."""
+        if n_frames not in self._silence_enc:
+            self._silence_enc[n_frames] = np.asarray(self.encode(bytes(2 * n_frames * self.model.feature_extractor.hop_length))[0])
+        return self._silence_enc[n_frames]
+
+    def token_log_probs(self, memories: list[np.ndarray], frames: int, texts: list[str]) -> list[float]:
+        """Mean log-probability per token of each text (as Whisper writes a sentence) given
+        its encoder output (CTranslate2's Whisper.align: one decoder pass over the batch; the
+        end of text is not scored). Each memory is cut to `frames` // 2 positions: the
+        cost of the decoder's cross-attention grows with them, once per text."""
+        tok = self.tokenizer
+        memory = np.concatenate([m[:, :frames // 2] for m in memories])    # the encoder halves the frame rate
+        results = self.model.model.align(self._ct2.StorageView.from_array(np.ascontiguousarray(memory)),
+                                         self._prefix(), [tok.encode(" " + t) for t in texts], frames)
+        return [float(np.mean(np.log(np.maximum(MIN_TOKEN_PROB, r.text_token_probs)))) if len(r.text_token_probs)
+                else -math.inf for r in results]
+
+    def hear(self, pcm: bytes) -> Reading:
+        """The free reading of an utterance and, with `phrase_candidates`, the scores of the
+        rules' phrases that sound most like it (forced scoring, module docstring)."""
+        enc, n = self.encode(pcm)
+        text, conf = self._free_reading(enc)
+        k = self.settings.phrase_candidates
+        if not k or not text or not self._phrases:
+            return Reading(text, conf)
+        from .phrase_scoring import PhraseScores, nearest_phrases
+
+        heard = tuple(collapse_repeats(normalize(text).split()))
+        cands = nearest_phrases(heard, self._phrases, k)
+        if heard in self._phrase_set:   # the free reading is a phrase already: it competes as itself
+            cands = [heard] + [c for c in cands if c != heard][:k - 1]
+        if not cands:
+            return Reading(text, conf)
+        # the decoder attends to the utterance and SCORE_PAD_FRAMES after it only
+        frames = min(n, len(pcm) // 2 // self.model.feature_extractor.hop_length + SCORE_PAD_FRAMES) // 2 * 2
+        texts = [written(heard, self._names)] + [written(c, self._names) for c in cands]
+        # a phrase's prior (its score given silence) is the same every time: scored once
+        unknown = [t for t in dict.fromkeys(texts[1:]) if t not in self._prior]
+        audio, silence = np.asarray(enc), self._silence(n)
+        got = self.token_log_probs([audio] * len(texts) + [silence] * (1 + len(unknown)), frames,
+                                   texts + texts[:1] + unknown)
+        self._prior.update(zip(unknown, got[len(texts) + 1:]))
+        scores = PhraseScores((got[0], got[len(texts)]), tuple((" ".join(c), got[1 + i], self._prior[texts[1 + i]])
+                                                               for i, c in enumerate(cands)))
+        return Reading(text, conf, scores)
+
     def speculate(self, pcm: bytes) -> None:
-        self._speculation = self.transcribe(pcm)
+        self._speculation = self.hear(pcm)
 
     def decode(self, start_s: float, end_s: float, pcm: bytes) -> Utterance | None:
-        from ..interaction.keywords import normalize
+        from .phrase_scoring import choose
 
         if self._speculation is not None and self.segmenter.speculation_holds:
-            text, conf = self._speculation
+            reading = self._speculation
             self.speculations_used += 1
         else:
-            text, conf = self.transcribe(pcm)
+            reading = self.hear(pcm)
         self._speculation = None
-        words = collapse_repeats(normalize(text).split())
+        words = collapse_repeats(normalize(reading.text).split())
+        phrase, likelihood = choose(reading.scores, self.settings.prior_weight) if reading.scores else ("", None)
+        if phrase and likelihood >= self.settings.min_likelihood:
+            # the phrase kept: its words carry its relative likelihood as their confidence
+            return Utterance(phrase, tuple(Word(w, likelihood, start_s, end_s) for w in phrase.split()),
+                             start_s, end_s, phrase, likelihood, " ".join(words), reading.scores)
         if not words:
             return None
         # Whisper gives no word times: the words are spread evenly over the utterance
         step = (end_s - start_s) / len(words)
-        return Utterance(" ".join(words), tuple(Word(w, conf, start_s + k * step, start_s + (k + 1) * step)
-                                                for k, w in enumerate(words)), start_s, end_s)
-
+        return Utterance(" ".join(words), tuple(Word(w, reading.confidence, start_s + k * step, start_s + (k + 1) * step)
+                                                for k, w in enumerate(words)), start_s, end_s,
+                         phrase, likelihood, phrase_scores=reading.scores)
