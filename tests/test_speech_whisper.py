@@ -176,3 +176,43 @@ def test_a_spoken_name_through_the_file_microphone_reaches_the_name_rule(tmp_pat
     first = heard[0]
     assert first["rule"] == "name.MyNameIs", {k: first.get(k) for k in ("utterance", "keywords", "rule")}
     assert status["sensors"]["speech"]["backend"] == "whisper"
+
+
+def test_forced_scoring_keeps_a_phrase_said_and_refuses_one_for_an_unrelated_sentence(tmp_path, whisper):
+    """The rules' phrases that sound like the free reading are scored against the audio:
+    "Please call me Kondo." gives its phrase above the kept likelihood, a sentence no rule
+    listens for gives none (its free reading is kept)."""
+    from rmdb_runtime.sensors.phrase_scoring import choose
+
+    s = whisper.settings
+    assert s.phrase_candidates > 0
+    said = whisper.hear(read_pcm(speak(tmp_path / "call.wav", "Please call me Kondo.")))
+    phrase, likelihood = choose(said.scores, s.prior_weight)
+    assert phrase == "please call me kondo" and likelihood >= s.min_likelihood
+    other = whisper.hear(read_pcm(speak(tmp_path / "coffee.wav", "The coffee was too hot to drink.")))
+    assert other.scores is not None and len(other.scores.phrases) == s.phrase_candidates
+    phrase, likelihood = choose(other.scores, s.prior_weight)
+    assert likelihood < s.min_likelihood
+    utts = recognize_pcm(whisper, read_pcm(tmp_path / "coffee.wav"))
+    assert "coffee" in utts[0].text and utts[0].phrase_text == phrase and utts[0].lm_text == ""
+
+
+def test_forced_scoring_recovers_a_name_the_free_reading_mishears(tmp_path, whisper):
+    """A fast, high voice in noise and reverberation (the bench's us_f_fast_noisy): Whisper's
+    free reading of "This is Kondo." has no Kondo; the scored phrase is kept and the name
+    is a keyword."""
+    from rmdb_runtime.bench.speech_bench import degrade, wav_bytes
+
+    raw = tmp_path / "raw.wav"
+    subprocess.run(["espeak-ng", "-w", str(raw), "-v", "en-us+f3", "-s", "190", "-p", "65", "--", "This is Kondo."],
+                   check=True, timeout=30)
+    with wave.open(str(raw), "rb") as w:
+        rate = w.getframerate()
+        x = np.frombuffer(w.readframes(w.getnframes()), dtype="<i2").astype(np.float64)
+    pad = np.zeros(rate // 2)
+    (tmp_path / "noisy.wav").write_bytes(wav_bytes(degrade(np.concatenate([pad, x, pad]), rate, 15.0, 0.3, seed=1021), rate))
+    pcm = read_pcm(tmp_path / "noisy.wav")
+    assert "kondo" not in whisper.hear(pcm).text.lower()
+    utts = recognize_pcm(whisper, pcm)
+    assert [u.text for u in utts] == ["this is kondo"] and utts[0].lm_text
+    assert utts[0].confidences["kondo"] >= whisper.settings.min_likelihood

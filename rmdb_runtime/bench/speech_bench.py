@@ -295,7 +295,8 @@ class Decoding:
         e, w = self.endpoint, self.whisper
         out = f"{self.backend} vad={e.window_s}/{e.ratio} speculate={e.speculate_s}"
         if self.backend == "whisper":
-            out += f" prompt={w.prompt} window={w.window_min_frames}:{w.window_pad_frames} beam={w.beam_size}"
+            out += (f" prompt={w.prompt} window={w.window_min_frames}:{w.window_pad_frames} beam={w.beam_size}"
+                    f" phrases={w.phrase_candidates}")
         return out
 
 

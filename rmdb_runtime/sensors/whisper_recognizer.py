@@ -21,6 +21,17 @@ the first silence, while the endpointer still waits (speech.Segmenter). Two choi
 Confidence: the decoder's mean token log-probability, exp() to 0..1, times the chance the
 window holds speech (1 - no_speech_prob); every word of the utterance carries it (Whisper
 gives no word posteriors without an alignment pass that costs more than the decode).
+
+Forced scoring (`phrase_candidates`; the "biased language model" of thesis 5.3.6's word
+spotting, with the free decode still catching everything else): the rules' phrases that
+sound most like the free reading (phrase_scoring.nearest_phrases) are scored against the
+audio in one batched decoder pass over the same encoder output (CTranslate2's
+Whisper.align gives each token's probability), and against the encoder output of silence
+(the decoder's prior, cached per phrase); both without the vocabulary prompt. The best phrase by log p(text | audio) -
+`prior_weight` x log p(text | silence), per token, replaces the free reading when its
+likelihood relative to the free reading's reaches `min_likelihood` (phrase_scoring.choose);
+its words then carry that likelihood as their confidence. Both settings are chosen by
+cross-validation over voices (rmdb bench speech --tune).
 """
 
 from __future__ import annotations
@@ -40,6 +51,7 @@ MAX_NEW_TOKENS = 64            # a visitor's sentence; stops a hallucinated loop
 PHRASE_EXAMPLES = 12           # example sentences in the `phrases` prompt
 WARM_UP_SAMPLES = 16000        # one second of silence decoded at start
 LOOP_REPEATS = 3               # a word sequence said this many times in a row is a decoding loop
+DANGLING_WORDS = frozenset({"the", "a", "an", "to", "of", "at", "in", "for", "my", "your"})
 SCORE_PAD_FRAMES = 50          # forced scoring: 0.5 s of the window after the utterance
 MIN_TOKEN_PROB = 1e-9          # a token probability floor before the log (int8 rounding gives 0)
 
@@ -66,8 +78,8 @@ class WhisperSettings:
     cpu_threads: int = 2
     min_speech_prob: float = 0.4      # a window Whisper thinks holds no speech gives no words
     phrase_candidates: int = 4        # the rules' phrases scored against the audio per utterance (0: off)
-    min_likelihood: float = 0.6       # a scored phrase replaces the free reading at this relative likelihood
-    prior_weight: float = 0.5         # how much of a text's score given silence is discounted (phrase_scoring.choose)
+    min_likelihood: float = 0.5       # a scored phrase replaces the free reading at this relative likelihood
+    prior_weight: float = 0.25        # how much of a text's score given silence is discounted (phrase_scoring.choose)
 
     def __post_init__(self):
         if self.prompt not in PROMPTS:
@@ -140,9 +152,11 @@ def collapse_repeats(words: list[str], repeats: int = LOOP_REPEATS) -> list[str]
 def scored_phrases(vocabulary) -> list[tuple[str, ...]]:
     """What forced scoring chooses among: the phrases rules declare (listens_for, places),
     and the other phrases of three words or more their code scores ("who made you"), each
-    name slot filled by every known name; shorter fragments ("your name", "i am") are parts
-    of sentences, not readings of one."""
-    return sorted(set(vocabulary.declared_sentences()) | {p for p in vocabulary.sentences() if len(p) >= 3})
+    name slot filled by every known name. Fragments are parts of sentences, not readings of
+    one: shorter phrases found in code ("your name", "i am") and those that end on a word
+    no sentence ends on ("where is the", "which way to the")."""
+    found = {p for p in vocabulary.sentences() if len(p) >= 3 and p[-1] not in DANGLING_WORDS}
+    return sorted(set(vocabulary.declared_sentences()) | found)
 
 
 def written(words: tuple[str, ...], names) -> str:
@@ -208,7 +222,6 @@ class WhisperRecognizer(Recognizer):
         self.set_prompt(prompt_text(vocabulary, self.settings.prompt, load_stop_words("en")))
         self._phrases = scored_phrases(vocabulary)
         self._phrase_set = frozenset(self._phrases)
-        self._prior = {}    # the prompt changed: so did every prior
         self._names = vocabulary.names
         self.vocabulary_key = vocabulary.key()
 
@@ -260,11 +273,13 @@ class WhisperRecognizer(Recognizer):
         """Mean log-probability per token of each text (as Whisper writes a sentence) given
         its encoder output (CTranslate2's Whisper.align: one decoder pass over the batch; the
         end of text is not scored). Each memory is cut to `frames` // 2 positions: the
-        cost of the decoder's cross-attention grows with them, once per text."""
+        cost of the decoder's cross-attention grows with them, once per text. Without the
+        vocabulary prompt: the phrases are given, and the decoder would pass over the
+        prompt once per text and score every one of its tokens (measured 3x the cost)."""
         tok = self.tokenizer
         memory = np.concatenate([m[:, :frames // 2] for m in memories])    # the encoder halves the frame rate
         results = self.model.model.align(self._ct2.StorageView.from_array(np.ascontiguousarray(memory)),
-                                         self._prefix(), [tok.encode(" " + t) for t in texts], frames)
+                                         list(tok.sot_sequence), [tok.encode(" " + t) for t in texts], frames)
         return [float(np.mean(np.log(np.maximum(MIN_TOKEN_PROB, r.text_token_probs)))) if len(r.text_token_probs)
                 else -math.inf for r in results]
 
