@@ -52,6 +52,7 @@ PHRASE_EXAMPLES = 12           # example sentences in the `phrases` prompt
 WARM_UP_SAMPLES = 16000        # one second of silence decoded at start
 LOOP_REPEATS = 3               # a word sequence said this many times in a row is a decoding loop
 DANGLING_WORDS = frozenset({"the", "a", "an", "to", "of", "at", "in", "for", "my", "your"})
+PRIOR_BATCH = 16               # phrases scored given silence in one decoder pass at a vocabulary change
 SCORE_PAD_FRAMES = 50          # forced scoring: 0.5 s of the window after the utterance
 MIN_TOKEN_PROB = 1e-9          # a token probability floor before the log (int8 rounding gives 0)
 
@@ -204,8 +205,7 @@ class WhisperRecognizer(Recognizer):
         self.transcribe(bytes(2 * WARM_UP_SAMPLES))
         s = self.settings
         if s.phrase_candidates:   # forced scoring's first pass and the silence it compares with, likewise
-            n = window_frames(0, s.window_min_frames, s.window_pad_frames)
-            self.token_log_probs([self._silence(n)], n // 2 * 2, ["Hello."])
+            self.prior_scores(["Hello."])
 
     def _tokenizer(self):
         from faster_whisper.tokenizer import Tokenizer
@@ -222,6 +222,8 @@ class WhisperRecognizer(Recognizer):
         self.set_prompt(prompt_text(vocabulary, self.settings.prompt, load_stop_words("en")))
         self._phrases = scored_phrases(vocabulary)
         self._phrase_set = frozenset(self._phrases)
+        if self.settings.phrase_candidates:
+            self._score_priors([written(p, self._names) for p in self._phrases])
         self._names = vocabulary.names
         self.vocabulary_key = vocabulary.key()
 
@@ -269,6 +271,21 @@ class WhisperRecognizer(Recognizer):
             self._silence_enc[n_frames] = np.asarray(self.encode(bytes(2 * n_frames * self.model.feature_extractor.hop_length))[0])
         return self._silence_enc[n_frames]
 
+    def prior_scores(self, texts: list[str]) -> list[float]:
+        """Each text's score given silence (token_log_probs), PRIOR_BATCH texts per decoder
+        pass, all in the same window of silence (the shortest encoder window): a text's
+        prior does not depend on the utterance."""
+        n = window_frames(0, self.settings.window_min_frames, self.settings.window_pad_frames) // 2 * 2
+        return [x for k in range(0, len(texts), PRIOR_BATCH)
+                for x in self.token_log_probs([self._silence(n)] * len(texts[k:k + PRIOR_BATCH]), n,
+                                              texts[k:k + PRIOR_BATCH])]
+
+    def _score_priors(self, texts: list[str]) -> None:
+        """The priors of the texts not scored yet, kept: at a vocabulary change, so that no
+        visitor's utterance waits for them."""
+        todo = [t for t in dict.fromkeys(texts) if t not in self._prior]
+        self._prior.update(zip(todo, self.prior_scores(todo)))
+
     def token_log_probs(self, memories: list[np.ndarray], frames: int, texts: list[str]) -> list[float]:
         """Mean log-probability per token of each text (as Whisper writes a sentence) given
         its encoder output (CTranslate2's Whisper.align: one decoder pass over the batch; the
@@ -302,14 +319,10 @@ class WhisperRecognizer(Recognizer):
         # the decoder attends to the utterance and SCORE_PAD_FRAMES after it only
         frames = min(n, len(pcm) // 2 // self.model.feature_extractor.hop_length + SCORE_PAD_FRAMES) // 2 * 2
         texts = [written(heard, self._names)] + [written(c, self._names) for c in cands]
-        # a phrase's prior (its score given silence) is the same every time: scored once
-        unknown = [t for t in dict.fromkeys(texts[1:]) if t not in self._prior]
-        audio, silence = np.asarray(enc), self._silence(n)
-        got = self.token_log_probs([audio] * len(texts) + [silence] * (1 + len(unknown)), frames,
-                                   texts + texts[:1] + unknown)
-        self._prior.update(zip(unknown, got[len(texts) + 1:]))
-        scores = PhraseScores((got[0], got[len(texts)]), tuple((" ".join(c), got[1 + i], self._prior[texts[1 + i]])
-                                                               for i, c in enumerate(cands)))
+        got = self.token_log_probs([np.asarray(enc)] * len(texts), frames, texts)
+        self._score_priors(texts[1:])    # scored at the vocabulary change already
+        scores = PhraseScores((got[0], self.prior_scores(texts[:1])[0]),
+                              tuple((" ".join(c), got[1 + i], self._prior[texts[1 + i]]) for i, c in enumerate(cands)))
         return Reading(text, conf, scores)
 
     def speculate(self, pcm: bytes) -> None:
