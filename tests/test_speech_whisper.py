@@ -187,11 +187,11 @@ def test_forced_scoring_keeps_a_phrase_said_and_refuses_one_for_an_unrelated_sen
     s = whisper.settings
     assert s.phrase_candidates > 0
     said = whisper.hear(read_pcm(speak(tmp_path / "call.wav", "Please call me Kondo.")))
-    phrase, likelihood = choose(said.scores, s.prior_weight)
+    phrase, likelihood = choose(said.scores, s.prior_weight, s.max_phrase_distance)
     assert phrase == "please call me kondo" and likelihood >= s.min_likelihood
     other = whisper.hear(read_pcm(speak(tmp_path / "coffee.wav", "The coffee was too hot to drink.")))
     assert other.scores is not None and len(other.scores.phrases) == s.phrase_candidates
-    phrase, likelihood = choose(other.scores, s.prior_weight)
+    phrase, likelihood = choose(other.scores, s.prior_weight, s.max_phrase_distance)
     assert likelihood < s.min_likelihood
     utts = recognize_pcm(whisper, read_pcm(tmp_path / "coffee.wav"))
     assert "coffee" in utts[0].text and utts[0].phrase_text == phrase and utts[0].lm_text == ""

@@ -355,8 +355,8 @@ NEVER_KEEP = 2.0   # an agreement threshold no reading reaches: the language mod
 def with_agreement(rows: list[dict], min_agreement) -> list[dict]:
     """The rows as the recogniser would have read them with this `min_agreement`
     (sensors/phrase_grammar.py), or for whisper's forced scoring this (prior weight,
-    minimum likelihood) (sensors/phrase_scoring.py): decoded once with the phrase reading
-    (whisper: the phrases' scores) recorded, not kept."""
+    minimum likelihood, greatest sound distance) (sensors/phrase_scoring.py): decoded once
+    with the phrase reading (whisper: the phrases' scores) recorded, not kept."""
     from ..sensors.phrase_scoring import choose
 
     out = []
@@ -364,7 +364,7 @@ def with_agreement(rows: list[dict], min_agreement) -> list[dict]:
         texts, conf = [], {}
         for text, c, phrase, agree, scores in r["readings"]:
             if scores and isinstance(min_agreement, tuple):
-                (phrase, agree), min_agreement_now = choose(scores, min_agreement[0]), min_agreement[1]
+                (phrase, agree), min_agreement_now = choose(scores, min_agreement[0], min_agreement[2]), min_agreement[1]
             else:
                 min_agreement_now = min_agreement[1] if isinstance(min_agreement, tuple) else min_agreement
             if phrase and agree is not None and agree >= min_agreement_now:
@@ -379,9 +379,9 @@ def with_agreement(rows: list[dict], min_agreement) -> list[dict]:
 CONFIDENCE_GRID = (0.0, 0.1, 0.2, 0.3, 0.5)
 AGREEMENT_GRID = (NEVER_KEEP, 1.0, 0.75, 0.5, 0.3, 0.0)
 # whisper's forced scoring: (prior weight, the phrase's likelihood per token relative to the
-# free reading's) (sensors/phrase_scoring.choose)
-LIKELIHOOD_GRID = (NEVER_KEEP,) + tuple((w, m) for w in (0.0, 0.25, 0.5, 0.75, 1.0)
-                                        for m in (1.0, 0.9, 0.8, 0.7, 0.6, 0.5, 0.4, 0.3))
+# free reading's, the phrases' greatest sound distance) (sensors/phrase_scoring.choose)
+LIKELIHOOD_GRID = (NEVER_KEEP,) + tuple((w, m, d) for w in (0.0, 0.25, 0.5, 1.0) for m in (0.7, 0.5, 0.4, 0.3)
+                                        for d in (0.4, 0.6, 1.0))
 FALSE_RULE_COST = 2.0   # tuning objective: recall - 2 x false-rule rate
 
 
@@ -444,8 +444,8 @@ def run(data: str | None = None, backend: str = "pocketsphinx", vosk_model: str 
     bias = BiasSettings(phrase_weight, general_share, phrase_grammar=phrase_grammar, min_agreement=NEVER_KEEP)
     forced = backend == "whisper" and whisper.phrase_candidates > 0
     if forced:   # whisper's scored phrase likewise: recorded, applied afterwards
-        min_agreement = (whisper.prior_weight, whisper.min_likelihood)
-        whisper = replace(whisper, min_likelihood=NEVER_KEEP)
+        min_agreement = (whisper.prior_weight, whisper.min_likelihood, whisper.max_phrase_distance)
+        whisper = replace(whisper, min_likelihood=NEVER_KEEP, max_phrase_distance=1.0)
     base = Decoding(backend, vosk_model, bias, endpoint, whisper)
     decodings = {d.label(): d for d in [base] + [grid_entry(spec, base) for spec in grid]}
     decoded = {label: decode_parallel(clips, d, None if general else vocabulary, jobs)
@@ -468,7 +468,7 @@ def run(data: str | None = None, backend: str = "pocketsphinx", vosk_model: str 
     if live_dir:
         first = [c for c in clips if c.condition == CONDITIONS[0].name] or clips
         report["live"] = live(first, Path(live_dir), replace(base, whisper=replace(
-            whisper, min_likelihood=min_agreement[1])) if forced else base)
+            whisper, min_likelihood=min_agreement[1], max_phrase_distance=min_agreement[2])) if forced else base)
     report["clips_detail"] = [{k: r[k] for k in ("condition", "id", "hypothesis", "expected", "found", "false", "rule")}
                               | {"readings": r["readings"]}
                               for r in scored]
@@ -515,7 +515,8 @@ def live(clips: list[Clip], workdir: Path, decoding: Decoding = Decoding()) -> d
                                 "speech.whisper_beam_size": w.beam_size,
                                 "speech.whisper_phrase_candidates": w.phrase_candidates,
                                 "speech.whisper_min_likelihood": w.min_likelihood,
-                                "speech.whisper_prior_weight": w.prior_weight, "rules.idle_s": 1e6})
+                                "speech.whisper_prior_weight": w.prior_weight,
+                                "speech.whisper_max_phrase_distance": w.max_phrase_distance, "rules.idle_s": 1e6})
 
     audio_s = len(read_pcm(wav)) / (2 * SAMPLE_RATE_HZ)
 

@@ -59,7 +59,7 @@ def _speech(args) -> dict:
                whisper=WhisperSettings(args.whisper_model, args.whisper_prompt, args.whisper_window_min,
                                        args.whisper_window_pad, args.whisper_beam,
                                        phrase_candidates=args.whisper_phrases, min_likelihood=args.min_likelihood,
-                                       prior_weight=args.prior_weight),
+                                       prior_weight=args.prior_weight, max_phrase_distance=args.max_phrase_distance),
                grid=tuple(args.grid or ()))
 
 
@@ -165,6 +165,7 @@ def register(sub, common) -> None:
                     help="speech.whisper_phrase_candidates: phrases scored against the audio (0: off)")
     bs.add_argument("--min-likelihood", type=float, default=0.5, help="speech.whisper_min_likelihood")
     bs.add_argument("--prior-weight", type=float, default=0.25, help="speech.whisper_prior_weight")
+    bs.add_argument("--max-phrase-distance", type=float, default=0.6, help="speech.whisper_max_phrase_distance")
     bs.add_argument("--vad-window-s", type=float, default=0.3, help="speech.vad_window_s")
     bs.add_argument("--vad-ratio", type=float, default=0.9, help="speech.vad_ratio")
     bs.add_argument("--vad-mode", type=int, default=1, help="speech.vad_mode")

@@ -30,4 +30,5 @@ def whisper_settings(sc) -> WhisperSettings:
     return WhisperSettings(str(sc.whisper_model) if sc.whisper_model else None, sc.whisper_prompt,
                            sc.whisper_window_min_frames, sc.whisper_window_pad_frames,
                            sc.whisper_beam_size, sc.whisper_threads, sc.whisper_min_speech_prob,
-                           sc.whisper_phrase_candidates, sc.whisper_min_likelihood, sc.whisper_prior_weight)
+                           sc.whisper_phrase_candidates, sc.whisper_min_likelihood, sc.whisper_prior_weight,
+                           sc.whisper_max_phrase_distance)

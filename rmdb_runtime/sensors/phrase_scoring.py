@@ -78,32 +78,34 @@ def sound_distance(phrase: Sequence[str], heard: Sequence[str]) -> float:
     return infix_distance(target, phones(heard)) / len(target)
 
 
-def nearest_phrases(heard: Sequence[str], phrases: Sequence[Sequence[str]], k: int) -> list[tuple[str, ...]]:
-    """The `k` phrases that sound most like the free reading `heard` (ties: shorter first,
-    then alphabetical), the reading itself left out."""
+def nearest_phrases(heard: Sequence[str], phrases: Sequence[Sequence[str]], k: int,
+                    max_distance: float = 1.0) -> list[tuple[float, tuple[str, ...]]]:
+    """(sound distance, phrase) of the `k` phrases that sound most like the free reading
+    `heard` and no farther than `max_distance` (ties: shorter first, then alphabetical)."""
     heard = tuple(heard)
-    ranked = sorted({tuple(p) for p in phrases if p and tuple(p) != heard},
-                    key=lambda p: (sound_distance(p, heard), len(p), p))
-    return ranked[:k]
+    ranked = sorted((sound_distance(p, heard), len(p), tuple(p)) for p in {tuple(p) for p in phrases if p})
+    return [(d, p) for d, _, p in ranked if d <= max_distance][:k]
 
 
 class PhraseScores(NamedTuple):
     """Forced scoring of one utterance: mean log-probability per token given the audio and
     given silence (the decoder's prior: what it writes when nothing is said), of the free
-    reading and of each phrase scored."""
+    reading and of each phrase scored (phrase, given audio, given silence, sound distance)."""
 
     free: tuple[float, float]
-    phrases: tuple[tuple[str, float, float], ...]
+    phrases: tuple[tuple[str, float, float, float], ...]
 
 
-def choose(scores, prior_weight: float) -> tuple[str, float]:
+def choose(scores, prior_weight: float, max_distance: float = 1.0) -> tuple[str, float]:
     """(the phrase that best explains the audio, its likelihood per token relative to the
     free reading's, capped at 1). Each text's score is log p(text | audio) - prior_weight x
     log p(text | silence): with weight 0 plain likelihood, which favours what Whisper writes
     anyway ("Thank you." for a short unclear question); with 1 the pointwise mutual
     information, which favours rare wordings; the weight is chosen by cross-validation.
-    `scores`: a PhraseScores or its JSON form (lists)."""
+    Only phrases no farther in sound than `max_distance` compete. `scores`: a PhraseScores
+    or its JSON form (lists)."""
     (free_audio, free_prior), phrases = scores
+    phrases = [p for p in phrases if p[3] <= max_distance]
     if not phrases:
         return "", 0.0
     best = max(phrases, key=lambda p: p[1] - prior_weight * p[2])

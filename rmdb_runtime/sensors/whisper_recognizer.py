@@ -81,6 +81,7 @@ class WhisperSettings:
     phrase_candidates: int = 4        # the rules' phrases scored against the audio per utterance (0: off)
     min_likelihood: float = 0.5       # a scored phrase replaces the free reading at this relative likelihood
     prior_weight: float = 0.25        # how much of a text's score given silence is discounted (phrase_scoring.choose)
+    max_phrase_distance: float = 0.6  # only phrases this close in sound to the free reading are scored (1: all)
 
     def __post_init__(self):
         if self.prompt not in PROMPTS:
@@ -195,7 +196,6 @@ class WhisperRecognizer(Recognizer):
         self._prompt_tokens: list[int] = []
         self.vocabulary_key = None
         self._phrases: list[tuple[str, ...]] = []   # what forced scoring chooses among
-        self._phrase_set: frozenset[tuple[str, ...]] = frozenset()
         self._names: frozenset[str] = frozenset()
         self._prior: dict[str, float] = {}          # a written phrase -> its score given silence
         self._silence_enc: dict[int, np.ndarray] = {}
@@ -221,7 +221,6 @@ class WhisperRecognizer(Recognizer):
             return
         self.set_prompt(prompt_text(vocabulary, self.settings.prompt, load_stop_words("en")))
         self._phrases = scored_phrases(vocabulary)
-        self._phrase_set = frozenset(self._phrases)
         if self.settings.phrase_candidates:
             self._score_priors([written(p, self._names) for p in self._phrases])
         self._names = vocabulary.names
@@ -311,9 +310,9 @@ class WhisperRecognizer(Recognizer):
         from .phrase_scoring import PhraseScores, nearest_phrases
 
         heard = tuple(collapse_repeats(normalize(text).split()))
-        cands = nearest_phrases(heard, self._phrases, k)
-        if heard in self._phrase_set:   # the free reading is a phrase already: it competes as itself
-            cands = [heard] + [c for c in cands if c != heard][:k - 1]
+        # the free reading, when it is a phrase, is the nearest (distance 0): it competes as itself
+        near = nearest_phrases(heard, self._phrases, k, self.settings.max_phrase_distance)
+        cands = [p for _, p in near]
         if not cands:
             return Reading(text, conf)
         # the decoder attends to the utterance and SCORE_PAD_FRAMES after it only
@@ -322,7 +321,8 @@ class WhisperRecognizer(Recognizer):
         got = self.token_log_probs([np.asarray(enc)] * len(texts), frames, texts)
         self._score_priors(texts[1:])    # scored at the vocabulary change already
         scores = PhraseScores((got[0], self.prior_scores(texts[:1])[0]),
-                              tuple((" ".join(c), got[1 + i], self._prior[texts[1 + i]]) for i, c in enumerate(cands)))
+                              tuple((" ".join(c), got[1 + i], self._prior[texts[1 + i]], d)
+                                    for i, (d, c) in enumerate(near)))
         return Reading(text, conf, scores)
 
     def speculate(self, pcm: bytes) -> None:
@@ -338,7 +338,8 @@ class WhisperRecognizer(Recognizer):
             reading = self.hear(pcm)
         self._speculation = None
         words = collapse_repeats(normalize(reading.text).split())
-        phrase, likelihood = choose(reading.scores, self.settings.prior_weight) if reading.scores else ("", None)
+        s = self.settings
+        phrase, likelihood = choose(reading.scores, s.prior_weight, s.max_phrase_distance) if reading.scores else ("", None)
         if phrase and likelihood >= self.settings.min_likelihood:
             # the phrase kept: its words carry its relative likelihood as their confidence
             return Utterance(phrase, tuple(Word(w, likelihood, start_s, end_s) for w in phrase.split()),
