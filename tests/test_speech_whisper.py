@@ -180,8 +180,8 @@ def test_a_spoken_name_through_the_file_microphone_reaches_the_name_rule(tmp_pat
 
 def test_forced_scoring_keeps_a_phrase_said_and_refuses_one_for_an_unrelated_sentence(tmp_path, whisper):
     """The rules' phrases that sound like the free reading are scored against the audio:
-    "Please call me Kondo." gives its phrase above the kept likelihood, a sentence no rule
-    listens for gives none (its free reading is kept)."""
+    "Please call me Kondo." gives its phrase above the kept likelihood; a sentence no rule
+    listens for gives none above it, and its free reading is kept."""
     from rmdb_runtime.sensors.phrase_scoring import choose
 
     s = whisper.settings
@@ -189,11 +189,12 @@ def test_forced_scoring_keeps_a_phrase_said_and_refuses_one_for_an_unrelated_sen
     said = whisper.hear(read_pcm(speak(tmp_path / "call.wav", "Please call me Kondo.")))
     phrase, likelihood = choose(said.scores, s.prior_weight, s.max_phrase_distance)
     assert phrase == "please call me kondo" and likelihood >= s.min_likelihood
-    other = whisper.hear(read_pcm(speak(tmp_path / "coffee.wav", "The coffee was too hot to drink.")))
-    assert other.scores is not None and len(other.scores.phrases) == s.phrase_candidates
-    phrase, likelihood = choose(other.scores, s.prior_weight, s.max_phrase_distance)
-    assert likelihood < s.min_likelihood
-    utts = recognize_pcm(whisper, read_pcm(tmp_path / "coffee.wav"))
+    other = read_pcm(speak(tmp_path / "coffee.wav", "The coffee was too hot to drink."))
+    scores = whisper.hear(other).scores
+    assert scores.phrases and all(p[3] <= s.max_phrase_distance for p in scores.phrases)
+    phrase, likelihood = choose(scores, s.prior_weight, s.max_phrase_distance)
+    assert phrase and likelihood < s.min_likelihood
+    utts = recognize_pcm(whisper, other)
     assert "coffee" in utts[0].text and utts[0].phrase_text == phrase and utts[0].lm_text == ""
 
 
