@@ -117,6 +117,7 @@ class Runtime:
         self.gaze = GazeTracker(self.robot, self.executor, self.presence, self.clock, config.gaze,
                                 config.executor.rate_hz)
         self.listener = None
+        self._recognizer = None          # spawned before ticking, until the speech loop takes it
         self.vocabulary = Vocabulary()   # what the rules listen for; rebuilt on reloads and new names
         self._vocabulary_from = None
         self.camera = None
@@ -172,6 +173,11 @@ class Runtime:
         # wordfreq's tables load on the first scoring (~0.4 s): here, before ticking, not in a tick
         self.keywords("hello")
         self._prepare_speech()
+        # the first vocabulary and the recogniser's spawn here, not in worker threads once the
+        # loop is real-time: a SCHED_OTHER thread holding the GIL that the machine's load
+        # preempts makes the SCHED_FIFO loop wait for it (priority inversion through the GIL)
+        await self._first_vocabulary()
+        self._recognizer = self._new_recognizer(wait=False) if self.config.speech.backend != "text" else None
         # everything built so far lives as long as the daemon: keep it out of the collector's
         # full passes, which otherwise scan it all inside some unlucky tick
         gc.collect()
@@ -220,6 +226,8 @@ class Runtime:
             await self.control.close()
             if self.console is not None:
                 await self.console.close()
+            if self._recognizer is not None:   # spawned, never taken by the speech loop
+                self._recognizer.close()
             self.driver.close()
             self.executor.close()
             await self.kv.close()
@@ -306,33 +314,44 @@ class Runtime:
         if sc.device and sc.device.startswith(FILE_MICROPHONE):
             load_resampler()
 
-    async def _speech_loop(self) -> None:
-        """Microphone -> recogniser thread -> utterance events (speech.backend != text)."""
-        from ..sensors.listener import SpeechListener
-        from ..sensors.language_model import BiasSettings
+    def _new_recognizer(self, wait: bool):
+        """The recogniser process for speech.backend (spawned; with `wait`, ready)."""
         from ..sensors.backends import whisper_settings
+        from ..sensors.language_model import BiasSettings
         from ..sensors.recognizer_process import ProcessRecognizer
         from ..sensors.speech import EndpointConfig
 
         sc = self.config.speech
         # in a process of its own: the decoder holds the GIL while it decodes
-        recognizer = await self.clock.run_blocking(
-            ProcessRecognizer, sc.backend, sc.vosk_model,
-            EndpointConfig(sc.vad_window_s, sc.vad_ratio, sc.vad_mode, sc.speculate_s),
-            BiasSettings(sc.phrase_weight, sc.general_share, phrase_grammar=sc.phrase_grammar,
-                         min_agreement=sc.min_agreement), sc.streaming, whisper_settings(sc))
-        # the robot's voice reaches the microphone only when it plays through a loudspeaker
-        tc = self.config.tts
-        audible = tc.backend == "espeak" and tc.output == "sounddevice"
-        self.listener = SpeechListener(recognizer, self._on_utterance, sc.device,
-                                       gate=self.speech.speaking if audible else None)
-        if sc.rules_vocabulary and self._vocabulary_from is not None:   # else: when it is built
-            self.listener.set_vocabulary(self.vocabulary)
-        log.info("listening: %s on %s", sc.backend, sc.device or "the default microphone")
+        return ProcessRecognizer(sc.backend, sc.vosk_model,
+                                 EndpointConfig(sc.vad_window_s, sc.vad_ratio, sc.vad_mode, sc.speculate_s),
+                                 BiasSettings(sc.phrase_weight, sc.general_share, phrase_grammar=sc.phrase_grammar,
+                                              min_agreement=sc.min_agreement), sc.streaming, whisper_settings(sc),
+                                 wait=wait)
+
+    async def _speech_loop(self) -> None:
+        """Microphone -> recogniser thread -> utterance events (speech.backend != text)."""
+        from ..sensors.listener import SpeechListener
+
+        sc = self.config.speech
+        # the one spawned before ticking; after a crash, a new one (spawned off the loop)
+        recognizer, self._recognizer = self._recognizer, None
         try:
+            if recognizer is None:
+                recognizer = await self.clock.run_blocking(self._new_recognizer, False)
+            await recognizer.ready()   # the loop watches its pipe while the model loads
+            # the robot's voice reaches the microphone only when it plays through a loudspeaker
+            tc = self.config.tts
+            audible = tc.backend == "espeak" and tc.output == "sounddevice"
+            self.listener = SpeechListener(recognizer, self._on_utterance, sc.device,
+                                           gate=self.speech.speaking if audible else None)
+            if sc.rules_vocabulary and self._vocabulary_from is not None:   # else: when it is built
+                self.listener.set_vocabulary(self.vocabulary)
+            log.info("listening: %s on %s", sc.backend, sc.device or "the default microphone")
             await self.listener.run()
         finally:
-            await self.clock.run_blocking(recognizer.close)
+            if recognizer is not None:
+                await self.clock.run_blocking(recognizer.close)
         log.info("speech source ended (%d utterances)", self.listener.utterances)
 
     async def _camera_loop(self) -> None:
@@ -365,19 +384,35 @@ class Runtime:
                                 self.config.rules.stopwords_file, self.vocabulary.words,
                                 self.config.speech.min_confidence)
 
+    async def _vocabulary_source(self) -> tuple[tuple, set[str]]:
+        """What the vocabulary is built from (rules generation, names, places) and the names."""
+        names = set(self.config.speech.names) | names_from_kv(await self.kv.snapshot(NAME_KEY_PREFIX))
+        return (self.ruleset.generation, tuple(sorted(names)), tuple(sorted(self.config.rules.locations))), names
+
+    def _use_vocabulary(self, vocabulary, source: tuple) -> None:
+        self.vocabulary, self._vocabulary_from = vocabulary, source
+        if self.listener is not None and self.config.speech.rules_vocabulary:
+            self.listener.set_vocabulary(self.vocabulary)
+        log.info("vocabulary: %d words, %d names", len(self.vocabulary.words), len(self.vocabulary.names))
+
+    async def _first_vocabulary(self) -> None:
+        """Before ticking: the vocabulary, built on the loop (~10-60 ms); an unreachable KV
+        store leaves it to the vocabulary loop."""
+        try:
+            source, names = await self._vocabulary_source()
+        except KVError as exc:
+            log.error("KV store not reachable for the names (%s); the vocabulary is built once it is", exc)
+            return
+        self._use_vocabulary(build_vocabulary(self.ruleset.rules(), self.config.rules.locations, names), source)
+
     async def _vocabulary_loop(self) -> None:
         """Rebuild the vocabulary when the rules reload or a visitor's name is learned (KV keys
         names.*), and hand it to the recogniser."""
         while True:
-            names = set(self.config.speech.names) | names_from_kv(await self.kv.snapshot(NAME_KEY_PREFIX))
-            source = (self.ruleset.generation, tuple(sorted(names)), tuple(sorted(self.config.rules.locations)))
+            source, names = await self._vocabulary_source()
             if source != self._vocabulary_from:
-                self.vocabulary = await self.clock.run_blocking(
-                    build_vocabulary, self.ruleset.rules(), self.config.rules.locations, names)
-                self._vocabulary_from = source
-                if self.listener is not None and self.config.speech.rules_vocabulary:
-                    self.listener.set_vocabulary(self.vocabulary)
-                log.info("vocabulary: %d words, %d names", len(self.vocabulary.words), len(self.vocabulary.names))
+                self._use_vocabulary(await self.clock.run_blocking(
+                    build_vocabulary, self.ruleset.rules(), self.config.rules.locations, names), source)
             await self.clock.sleep(self.config.rules.poll_s)
 
     async def _watch_rules(self) -> None:

@@ -5,6 +5,7 @@ speech.Recognizer: each call sends one request over a pipe and waits for the rep
 
 from __future__ import annotations
 
+import asyncio
 import multiprocessing as mp
 import threading
 
@@ -39,9 +40,13 @@ class ProcessRecognizer:
     """speech.Recognizer's interface, served by a child process."""
 
     def __init__(self, backend: str, vosk_model=None, endpoint=None, bias=None, streaming: bool = False,
-                 whisper=None):
+                 whisper=None, wait: bool = True):
+        """Spawn the child; with `wait`, also wait until its model is loaded (`wait_ready`).
+        wait=False lets the daemon spawn before its loop ticks (the spawn's own pickling and
+        exec run in this process, under the GIL) and wait off the loop later."""
         from .speech import EndpointConfig
 
+        self.backend = backend
         ctx = mp.get_context("spawn")   # no fork of a process with threads and an event loop
         self._conn, child = ctx.Pipe()
         self._proc = ctx.Process(target=_serve, name=f"rmdb-recogniser-{backend}",
@@ -50,17 +55,53 @@ class ProcessRecognizer:
                                  daemon=True)
         self._proc.start()
         child.close()
-        if not self._conn.poll(START_TIMEOUT_S):
-            self.close()
-            raise SpeechError(f"speech.backend {backend}: the recogniser process did not start "
-                              f"within {START_TIMEOUT_S:.0f} s")
-        kind, value = self._conn.recv()
-        if kind == "error":
-            self.close()
-            raise SpeechError(f"speech.backend {backend}: {value}")
-        self.name = value
+        self.name = None                  # the recogniser's name, once it is ready
         self.in_utterance = False
         self._lock = threading.Lock()     # one request at a time (the listener's thread, close)
+        if wait:
+            self.wait_ready()
+
+    def wait_ready(self, timeout_s: float = START_TIMEOUT_S) -> "ProcessRecognizer":
+        """Block (without the GIL: a pipe poll) until the child has loaded its model; a child
+        that failed or did not start within `timeout_s` is closed and raises SpeechError."""
+        if self.name is None:
+            if not self._conn.poll(timeout_s):
+                self._not_started(timeout_s)
+            self._take_ready()
+        return self
+
+    async def ready(self, timeout_s: float = START_TIMEOUT_S) -> "ProcessRecognizer":
+        """wait_ready for an event loop: the loop watches the pipe, no thread waits (so a
+        cancelled wait leaves nothing behind)."""
+        if self.name is None:
+            loop = asyncio.get_running_loop()
+            readable = loop.create_future()
+            fd = self._conn.fileno()
+            loop.add_reader(fd, lambda: readable.done() or readable.set_result(None))
+            try:
+                await asyncio.wait_for(readable, timeout_s)
+            except TimeoutError:
+                self._not_started(timeout_s)
+            finally:
+                loop.remove_reader(fd)
+            self._take_ready()
+        return self
+
+    def _not_started(self, timeout_s: float) -> None:
+        self.close()
+        raise SpeechError(f"speech.backend {self.backend}: the recogniser process did not start "
+                          f"within {timeout_s:.0f} s")
+
+    def _take_ready(self) -> None:
+        """The child's first message (its pipe is readable): its name, or why it failed."""
+        try:
+            kind, value = self._conn.recv()
+        except EOFError:
+            kind, value = "error", f"the recogniser process exited (code {self._proc.exitcode}) before it was ready"
+        if kind == "error":
+            self.close()
+            raise SpeechError(f"speech.backend {self.backend}: {value}")
+        self.name = value
 
     def _call(self, op: str, *args):
         try:
