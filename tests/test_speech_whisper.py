@@ -204,4 +204,6 @@ def test_no_tick_is_late_by_more_than_150_ms_while_the_whisper_recogniser_starts
         time.sleep(0.2)
     late = status["executor"]["lateness_ms"]
     assert late["max"] < STARTUP_GAP_MS, (late, d.log()[-3000:])
+    log = d.log()
+    assert log.index("vocabulary:") < log.index("ready:")   # built before the first tick
     d.alive(window_s=0.5)
