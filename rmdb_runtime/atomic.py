@@ -1,9 +1,14 @@
-"""Atomic file writes: write a temp file beside the target, fsync, then rename over it."""
+"""Atomic file writes: write a temp file beside the target, fsync, then rename over it.
+
+A target that exists and is not a regular file (/dev/null, /dev/stdout, a named pipe) is written
+in place: renaming over it would replace the device with a file, and every process writing to
+/dev/null afterwards would fill that file."""
 
 from __future__ import annotations
 
 import contextlib
 import os
+import stat
 import tempfile
 from pathlib import Path
 
@@ -12,6 +17,10 @@ from pathlib import Path
 def atomic_open(path: str | os.PathLike, mode: str = "wb"):
     """Open a temp file next to `path`; on clean exit it replaces `path`, else it vanishes."""
     path = Path(path)
+    if _is_special(path):
+        with open(path, mode) as fh:
+            yield fh
+        return
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
@@ -24,6 +33,14 @@ def atomic_open(path: str | os.PathLike, mode: str = "wb"):
         with contextlib.suppress(FileNotFoundError):
             os.unlink(tmp)
         raise
+
+
+def _is_special(path: Path) -> bool:
+    """An existing target that is no regular file (a device, a pipe, a socket)."""
+    try:
+        return not stat.S_ISREG(os.stat(path).st_mode)
+    except (FileNotFoundError, NotADirectoryError):
+        return False
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
