@@ -11,8 +11,8 @@ The daemon's other threads (worker threads, the speech threads, the rules' worke
 planner pool's plumbing) become SCHED_FIFO HELPER_PRIORITY (1), below the loop: they share the
 loop's GIL, and a SCHED_OTHER thread that holds the GIL when the machine's load preempts it
 makes the loop wait until the kernel runs it again (priority inversion through the GIL;
-measured: 97-360 ms tick delays with one busy SCHED_OTHER helper and three CPU hogs in other
-sessions (load 5-8), 2-32 ms with the helper at SCHED_FIFO 1; nice -20 does not help, since autogroup
+measured: 115-360 ms tick delays with one busy SCHED_OTHER helper and three CPU hogs in other
+sessions, 24-32 ms with the helper at SCHED_FIFO 1; nice -20 does not help, since autogroup
 shares CPU between sessions whatever a thread's nice). Threads alive at `enter` are set then;
 threads started later set themselves on their first Python call (threading.setprofile).
 
