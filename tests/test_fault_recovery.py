@@ -22,14 +22,15 @@ SERIAL_FAST_RECONNECT = {"driver.name": "serial", "driver.serial.reconnect_initi
                          "driver.serial.reconnect_max_s": 0.2}
 
 
-def _link_pulled_mid_gesture(real_daemon, socat_pair, gesture_s: float, far=None, **overrides):
+def _link_pulled_mid_gesture(real_daemon, socat_pair, gesture_s: float, far=None,
+                             reconnect=SERIAL_FAST_RECONNECT, **overrides):
     """A real daemon on the serial driver over socat (`far`, the robot's end, started first
-    when given), playing a gesture for `gesture_s` when socat is killed; returns it 0.3 s
-    into the outage."""
+    when given; `reconnect` its driver settings), playing a gesture for `gesture_s` when
+    socat is killed; returns it 0.3 s into the outage."""
     a, _, _, kill = socat_pair
     if far is not None:
         far.start()
-    d = real_daemon(**SERIAL_FAST_RECONNECT, **{"driver.serial.url": str(a)}, **overrides)
+    d = real_daemon(**reconnect, **{"driver.serial.url": str(a)}, **overrides)
     assert d.request("gesture", {"name": "SPREAD_BOTH"})["ok"]
     time.sleep(gesture_s)
     kill()                                                  # the adapter is pulled mid-gesture
@@ -101,19 +102,17 @@ def _clamped_ticks_at_exit(log: str) -> int:
     return int(found[-1])
 
 
-def test_sigterm_during_a_serial_outage_eases_to_neutral_from_the_robots_pose_unclamped(
-        robot, socat_pair, real_daemon):
-    """SIGTERM while socat is down: the shutdown ease waits for the link and, once it is
-    back, starts from the frame the robot last received; no frame is clamped and the robot
-    ends at neutral (a lab found ~50 clamped frames: the ease had run on while nothing was
-    sent, and the reconnection dropped the robot behind it)."""
+def _sigterm_in_an_outage_then_link_back(robot, socat_pair, real_daemon, back_after_s: float,
+                                         reconnect=SERIAL_FAST_RECONNECT):
+    """SIGTERM 0.3 s into an outage, socat back `back_after_s` after it: the ease must go on
+    from the frame the robot last received, unclamped, no step at the far end, to neutral."""
     a, b, restart, kill = socat_pair
     cmap = load_channel_map(DEFAULT_CHANNEL_MAP, robot)
     far = FarEnd(b, robot, cmap, RATE_HZ)
-    d = _link_pulled_mid_gesture(real_daemon, socat_pair, 0.8, far)
+    d = _link_pulled_mid_gesture(real_daemon, socat_pair, 0.8, far, reconnect)
     held = d.status()
     d.proc.send_signal(15)                                  # SIGTERM while the link is down
-    time.sleep(1.0)
+    time.sleep(back_after_s)
     restart()
     code = d.proc.wait(30)
     time.sleep(0.2)
@@ -130,6 +129,24 @@ def test_sigterm_during_a_serial_outage_eases_to_neutral_from_the_robots_pose_un
     # the ease ran on the robot after the link came back, and ended at neutral
     assert far.frames_by_connection[-1] > 30, far.frames_by_connection
     assert np.abs(far._last - robot.neutral).max() < 2 * cmap.resolution.max(), far._last
+    assert "the ease is abandoned" not in log, log[-3000:]
+
+
+def test_sigterm_during_a_serial_outage_eases_to_neutral_from_the_robots_pose_unclamped(
+        robot, socat_pair, real_daemon):
+    """A lab found ~50 clamped frames here: the ease had run on while nothing was sent, and
+    the reconnection dropped the robot behind it."""
+    _sigterm_in_an_outage_then_link_back(robot, socat_pair, real_daemon, 1.0)
+
+
+def test_a_link_back_late_in_the_shutdown_wait_is_used_with_the_shipped_backoff(
+        robot, socat_pair, real_daemon):
+    """The shipped retry delay doubles from 0.1 s to 5 s: by SIGTERM + 3.5 s the retries were
+    3.2 s apart, the next one fell after `shutdown_link_wait_s` (5 s) and a lab found the
+    ease abandoned 1.03 rad from neutral with the link up. While the ease waits the driver
+    retries at its shortest delay, so the link is found and the ease finishes."""
+    shipped_reconnect = {"driver.name": "serial"}
+    _sigterm_in_an_outage_then_link_back(robot, socat_pair, real_daemon, 3.5, shipped_reconnect)
 
 
 def test_sigterm_during_a_serial_outage_that_never_ends_exits_after_the_link_wait(

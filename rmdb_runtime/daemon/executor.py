@@ -863,22 +863,31 @@ class Executor:
         if not sent:
             now = self.clock.now()
             if self._base_waiting_since_s is None:
-                self._base_waiting_since_s = now
+                self._wait_for_link(now)
             elif now - self._base_waiting_since_s >= self.config.shutdown_link_wait_s:
                 log.error("driver link down for %.1f s: the ease is abandoned, the robot holds "
                           "its last frame", now - self._base_waiting_since_s)
                 self._end_base("link down")
             return
-        self._base_waiting_since_s = None
+        self._wait_for_link(None)
         self._base_k += 1
         if self._base_k >= self._base_path.shape[0]:
             self._base_from = self._base_path[-1].copy()
             self._end_base("completed")
 
+    def _wait_for_link(self, since_s: float | None) -> None:
+        """The base ease waits for the link from `since_s` (None: no longer). While it waits
+        the driver retries at its shortest delay, so a link back within
+        `shutdown_link_wait_s` is found in time (its doubling backoff missed it)."""
+        if (since_s is None) != (self._base_waiting_since_s is None):
+            self.driver.retry_promptly(since_s is not None)
+        self._base_waiting_since_s = since_s
+
     def _end_base(self, outcome: str) -> None:
         if self._base_path is not None and outcome != "completed":
             self._base_from = self.position.copy()
-        self._base_path, self._base_waiting_since_s = None, None
+        self._base_path = None
+        self._wait_for_link(None)
         if self._base_done is not None and not self._base_done.done():
             self._base_done.set_result(outcome)
 
@@ -889,7 +898,8 @@ class Executor:
         n = max(1, int(round(duration_s * self.config.rate_hz)))
         s = min_jerk(np.arange(1, n + 1) / n)[:, None]
         self._base_path = q0[None] + s * (q1 - q0)[None]
-        self._base_k, self._base_waiting_since_s = 0, None
+        self._base_k = 0
+        self._wait_for_link(None)
         if self._base_done is not None and self._base_done is not done and not self._base_done.done():
             self._base_done.set_result("interrupted")
         self._base_done = done if done is not None else asyncio.get_running_loop().create_future()

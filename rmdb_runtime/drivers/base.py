@@ -29,7 +29,8 @@ the frames after it walk on one step at a time.
 Writes are serialised by a lock, so a `StallGuard` thread can send hold frames while the tick
 loop is stalled. Backends over real I/O share `ReconnectingDriver`: a failing port or bus is
 reported in health, frames during the outage are dropped (a stale setpoint must never be
-replayed), and the connection is retried with exponential backoff on the injected clock.
+replayed), and the connection is retried with exponential backoff on the injected clock (at its shortest delay while the
+shutdown ease waits for the link: `retry_promptly`).
 
 Each backend declares its options as a frozen dataclass (`Options`); config's `driver.<name>`
 section is parsed from it, and a plain dict given to a driver goes through the same checks.
@@ -195,6 +196,10 @@ class Driver(ABC):
     def warm_up(self) -> None:
         """Compile or prime whatever the first write would otherwise pay for (before ticking)."""
 
+    def retry_promptly(self, promptly: bool) -> None:
+        """While True something waits on a lost link (the shutdown ease): retry it at the
+        shortest delay instead of backing off. A driver without a link to retry ignores it."""
+
     def safe_stop(self, frame: np.ndarray) -> None:
         """Hold at `frame`. The default streams it once more; buses with a hold command use it."""
         with self._io_lock:
@@ -289,6 +294,7 @@ class ReconnectingDriver(Driver):
         self._backoff_max_s = self.options.reconnect_max_s
         self._backoff_s = self._backoff_initial_s
         self._next_attempt_s = 0.0
+        self._prompt = False  # retry_promptly: every reconnect_initial_s, no doubling
         self._connected = False
         self._recent: deque[np.ndarray] = deque(maxlen=self.options.in_flight_frames)
 
@@ -318,6 +324,22 @@ class ReconnectingDriver(Driver):
                     self._send_hold()
                 except Exception as exc:  # noqa: BLE001 - report, the hold frame went out
                     self._fault(exc)
+
+    def retry_promptly(self, promptly: bool) -> None:
+        """While the shutdown ease waits for the link (`shutdown_link_wait_s`) it is retried
+        every `reconnect_initial_s`: the doubling delay (0.4, 0.8, 1.6, 3.2 s) put the first
+        retry after a link back 3 s into a 5 s wait past the wait's end, and the ease was
+        abandoned with the link up. Failed retries then log at debug (ten a second)."""
+        with self._io_lock:
+            if promptly == self._prompt:
+                return
+            self._prompt = promptly
+            if promptly:
+                log.info("%s driver: retrying the link every %.2f s while the ease waits",
+                         self.backend, self._backoff_initial_s)
+                self._backoff_s = self._backoff_initial_s
+                self._next_attempt_s = min(self._next_attempt_s,
+                                           self._now_s() + self._backoff_initial_s)
 
     def _open(self) -> None:
         try:
@@ -350,13 +372,15 @@ class ReconnectingDriver(Driver):
         the robot may hold any of the last `in_flight_frames` (`_may_hold`)."""
         for frame in self._recent:
             self._may_hold(frame)
-        log.warning("%s driver: I/O failed (%s); retrying in %.2f s", self.backend, exc,
-                    self._backoff_s)
+        quiet = self._prompt and self._health.state == "fault"  # one more prompt retry failed
+        log.log(logging.DEBUG if quiet else logging.WARNING,
+                "%s driver: I/O failed (%s); retrying in %.2f s", self.backend, exc, self._backoff_s)
         self._set_state("fault", f"{type(exc).__name__}: {exc}")
         self._disconnect()
         self._connected = False
         self._next_attempt_s = self._now_s() + self._backoff_s
-        self._backoff_s = min(self._backoff_s * 2.0, self._backoff_max_s)
+        if not self._prompt:
+            self._backoff_s = min(self._backoff_s * 2.0, self._backoff_max_s)
 
     def _now_s(self) -> float:
         return self.clock.now() if self.clock is not None else time.monotonic()
