@@ -80,6 +80,10 @@ def _list_gestures(args) -> int:
     return 0
 
 
+def _gesture_list(entries) -> str:
+    return ", ".join(f"{g['name']}{json.dumps(g['params']) if g['params'] else ''}" for g in entries)
+
+
 def cmd_hear(args) -> int:
     payload = {"sentence": args.sentence, "speaker": args.speaker}
     if args.speaker_at:
@@ -87,10 +91,13 @@ def cmd_hear(args) -> int:
     rec = call_unless_json(args, "hear", payload, waits=True)
     if rec is None:
         return 0
-    gestures = ", ".join(f"{g['name']}{json.dumps(g['params']) if g['params'] else ''}"
-                         for g in rec.get("gestures", []))
+    entries = rec.get("gestures", [])
+    played = _gesture_list(g for g in entries if g.get("played", True))  # absent: queued behind one playing
+    refused = [g for g in entries if g.get("played") is False]
+    reasons = "; ".join(dict.fromkeys(g["not_played"] for g in refused))
     print(f"rule {rec['rule']} (score {rec['score']:.0f}): \"{rec['sentence']}\" [{rec['emotion']}]"
-          + (f" with {gestures}" if gestures else "") + (" (interrupting)" if rec["interrupted"] else ""))
+          + (f" with {played}" if played else "") + (" (interrupting)" if rec["interrupted"] else "")
+          + (f"; not played: {_gesture_list(refused)} ({reasons})" if refused else ""))
     return 0
 
 

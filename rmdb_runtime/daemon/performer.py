@@ -72,6 +72,15 @@ def resolve_params(g: Gesture, info: dict, speaker: Person | None) -> dict:
     return resolved
 
 
+def _not_played(perf: Performance, entries: list[dict], why: str) -> None:
+    """`entries` will not play (the first was refused, the rest would be too: a hold or a
+    fault refuses every gesture): marked in the record and named in its errors, so a reply
+    never shows them as if played."""
+    for entry in entries:
+        entry.update(played=False, not_played=why)
+        perf.errors.append(f"{entry['name']}: not played ({why})")
+
+
 class Performer:
     def __init__(self, executor, library, speech, clock, parametric: bool = True,
                  interruptible: bool = True):
@@ -179,20 +188,21 @@ class Performer:
 
     async def _run(self, plans, perf: Performance, started: asyncio.Future) -> None:
         try:
-            for entry, (name, layer, params) in zip(perf.gestures, plans):
+            for i, (entry, (name, layer, params)) in enumerate(zip(perf.gestures, plans)):
                 try:
                     traj = await self.clock.run_blocking(self.library.synthesize, name, params)
                 except Exception as exc:  # noqa: BLE001
                     perf.errors.append(f"{name}: {exc}")
                     log.error("gesture %s failed to synthesise: %s", name, exc)
+                    entry.update(played=False, not_played=f"failed to synthesise: {exc}")
                     continue
                 try:
                     handle = self.executor.play(traj, layer)
                 except GestureError as exc:  # e.g. the driver is faulted: nothing moves
-                    perf.errors.append(f"{name}: {exc}")
                     log.error("gesture %s refused: %s", name, exc)
+                    _not_played(perf, perf.gestures[i:], f"refused: {exc}")
                     break
-                entry["params"] = traj.params  # with the defaults filled in
+                entry.update(params=traj.params, played=True)  # with the defaults filled in
                 t0 = await handle.wait_started()
                 if perf.first_setpoint_s is None:
                     perf.first_setpoint_s = t0
