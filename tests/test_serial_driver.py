@@ -110,6 +110,45 @@ def test_port_vanishing_mid_stream_is_reported_and_recovered(robot, socat_pair):
     far.close()
 
 
+def test_while_retrying_promptly_a_port_back_late_in_a_long_outage_is_found_at_once(robot, socat_pair):
+    """Shipped backoff (0.1 s doubling to 5 s) on a virtual clock: after 3 s down the retries
+    are 1.6 s apart; `retry_promptly` (the shutdown ease waiting) brings them to 0.1 s, so a
+    port back at 3.5 s carries the next frame within 0.1 s, and off again it backs off."""
+    import asyncio
+
+    from rmdb_runtime.clock import VirtualClock
+
+    a, b, restart, kill = socat_pair
+    clock = VirtualClock()
+    d = make_driver("serial", robot, {"url": str(a)}, clock=clock)
+    d.open()
+    assert d.write(robot.neutral)
+    kill()
+    step_s = 1 / 30
+
+    def run_for(seconds: float) -> list[bool]:
+        sent = []
+        for _ in range(round(seconds / step_s)):
+            asyncio.run(clock.advance(step_s))
+            sent.append(d.write(robot.neutral))
+        return sent
+
+    assert not any(run_for(0.5))                 # backing off: 0.1, 0.2, 0.4 s ...
+    d.retry_promptly(True)
+    attempts_before = d.health().errors
+    assert not any(run_for(3.0))
+    prompt_attempts = d.health().errors - attempts_before
+    assert prompt_attempts >= 20, prompt_attempts    # a failed open every ~0.1 s (4 ticks)
+    restart()
+    assert any(run_for(0.15)) and d.state == "ok"
+    d.retry_promptly(False)
+    kill()
+    before_kill = d.health().errors
+    assert not any(run_for(1.0))
+    assert d.health().errors - before_kill <= 4      # the fault, then 0.1, 0.2, 0.4 s apart
+    d.close()
+
+
 def test_feedback_frames_become_measured_state(robot):
     from rmdb_runtime.drivers.serial_port import encode_frame
 
