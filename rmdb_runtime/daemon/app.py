@@ -170,6 +170,9 @@ class Runtime:
                                  present=lambda pid: pid in self.presence.people)
         self.driver.open()
         self.driver.warm_up()  # numba kernels compile (or load from cache) before the first tick
+        # the gesture path's kernels too (the planner's are warm in its process already), in a
+        # thread: a cold cache compiles for seconds, and the loop still answers signals meanwhile
+        await asyncio.to_thread(self.library.warm_up)
         # wordfreq's tables load on the first scoring (~0.4 s): here, before ticking, not in a tick
         self.keywords("hello")
         self._prepare_speech()

@@ -25,7 +25,7 @@ async def warm_up_compute(rt) -> dict:
         clock.charge_compute = False
     t0 = time.perf_counter()
     try:
-        trajs = [rt.library.synthesize(name) for name in rt.library.names()]
+        trajs = rt.library.warm_up()
         transition = getattr(rt.executor.planner, "transition", None)
         traj = next((t for t in trajs if t.n_frames > 1), None)
         if transition is not None and traj is not None:

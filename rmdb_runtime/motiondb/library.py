@@ -96,6 +96,20 @@ class GestureLibrary:
             return fallback
         raise GestureError(f"{g.name} {params or {}}: self-collides at frame {hit[0]} ({hit[1]}); not played")
 
+    def warm_up(self) -> list[Trajectory]:
+        """Synthesise every gesture once at its defaults, so each numba kernel a request can
+        call (key-pose IK, collision checks) is compiled, or loaded from the on-disk cache,
+        now and not inside the first request (a cold cache compiled POINT's IK in its first
+        request: 11 s). The trajectories, in `names()` order; a gesture whose defaults are
+        refused (GestureError: it self-collides) is logged and left out, never fatal."""
+        trajs = []
+        for name in self.names():
+            try:
+                trajs.append(self.synthesize(name))
+            except GestureError as exc:
+                log.warning("warm-up: %s", exc)
+        return trajs
+
     def _collision(self, traj: Trajectory) -> tuple[int, str] | None:
         q = self.robot.full_frames(traj.channels, traj.positions)
         bad = self.checker.first_colliding(q)
