@@ -273,16 +273,17 @@ class RealDaemon:
     way a lab drives it. `alive()` is the liveness probe the realclock tests share: the socket
     answers within `timeout_s` and the executor is still ticking."""
 
-    def __init__(self, cfg: Path, tmp_path: Path):
+    def __init__(self, cfg: Path, tmp_path: Path, env: dict | None = None):
+        """env: variables set for the daemon on top of ours (NUMBA_CACHE_DIR: a cold cache)."""
         self.cfg, self.tmp = cfg, tmp_path
         self.sock = tmp_path / "control.sock"
         self.stderr_path = tmp_path / "daemon.log"
         self._stderr = open(self.stderr_path, "w")
         self.proc = subprocess.Popen([sys.executable, "-m", "rmdb_runtime.cli", "--config", str(cfg), "run"],
-                                     cwd=REPO, stderr=self._stderr, text=True)
+                                     cwd=REPO, stderr=self._stderr, text=True, env={**os.environ, **(env or {})})
         from rmdb_runtime.client import request
 
-        for _ in range(1200):  # a first start on a fresh machine compiles the numba kernels
+        for _ in range(2400):  # a first start on a fresh machine compiles the numba kernels (~30 s)
             if self.proc.poll() is not None:
                 raise RuntimeError(f"daemon exited early: {self.log()}")
             if self.sock.exists():
