@@ -172,7 +172,9 @@ class Runtime:
         self.driver.warm_up()  # numba kernels compile (or load from cache) before the first tick
         # the gesture path's kernels too (the planner's are warm in its process already), in a
         # thread: a cold cache compiles for seconds, and the loop still answers signals meanwhile
+        t0 = time.perf_counter()
         await asyncio.to_thread(self.library.warm_up)
+        log.info("gesture kernels warm in %.2f s", time.perf_counter() - t0)
         # wordfreq's tables load on the first scoring (~0.4 s): here, before ticking, not in a tick
         self.keywords("hello")
         self._prepare_speech()
