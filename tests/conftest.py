@@ -273,8 +273,10 @@ class RealDaemon:
     way a lab drives it. `alive()` is the liveness probe the realclock tests share: the socket
     answers within `timeout_s` and the executor is still ticking."""
 
-    def __init__(self, cfg: Path, tmp_path: Path, env: dict | None = None):
-        """env: variables set for the daemon on top of ours (NUMBA_CACHE_DIR: a cold cache)."""
+    def __init__(self, cfg: Path, tmp_path: Path, env: dict | None = None, start_timeout_s: float = 120.0):
+        """env: variables set for the daemon on top of ours (NUMBA_CACHE_DIR: a cold cache);
+        start_timeout_s: how long it may take to answer ping (a first start on a fresh machine
+        compiles the numba kernels: 30 s at load 3, 150 s at load 9)."""
         self.cfg, self.tmp = cfg, tmp_path
         self.sock = tmp_path / "control.sock"
         self.stderr_path = tmp_path / "daemon.log"
@@ -283,7 +285,8 @@ class RealDaemon:
                                      cwd=REPO, stderr=self._stderr, text=True, env={**os.environ, **(env or {})})
         from rmdb_runtime.client import request
 
-        for _ in range(2400):  # a first start on a fresh machine compiles the numba kernels (~30 s)
+        deadline = time.monotonic() + start_timeout_s
+        while time.monotonic() < deadline:
             if self.proc.poll() is not None:
                 raise RuntimeError(f"daemon exited early: {self.log()}")
             if self.sock.exists():

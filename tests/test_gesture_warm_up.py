@@ -12,6 +12,7 @@ from conftest import REPO, RealDaemon, write_config
 
 FIRST_REPLY_BOUND_S = 2.0     # a cold cache compiled POINT's key-pose IK in its first request: 11 s
 FIRST_SETPOINT_BOUND_S = 1.0  # from the reply to the gesture playing on its layer
+COLD_START_TIMEOUT_S = 600.0  # compiling every kernel: 30 s at load 3, 150 s at load 9 (2 cores)
 
 # In a fresh interpreter (this session's other tests compile kernels too): after the daemon's
 # warm-up, synthesising every gesture over its parameter range and planning a transition into
@@ -75,7 +76,8 @@ def test_a_cold_numba_cache_daemon_answers_its_first_gesture_at_once(tmp_path):
     with the key-pose IK) after ready is answered within FIRST_REPLY_BOUND_S and plays."""
     cache = tmp_path / "numba"
     cache.mkdir()
-    d = RealDaemon(write_config(tmp_path), tmp_path, env={"NUMBA_CACHE_DIR": str(cache)})
+    d = RealDaemon(write_config(tmp_path), tmp_path, env={"NUMBA_CACHE_DIR": str(cache)},
+                   start_timeout_s=COLD_START_TIMEOUT_S)
     try:
         t0 = time.monotonic()
         reply = d.request("gesture", {"name": "POINT"}, timeout_s=30)

@@ -42,6 +42,11 @@ def _realclock_soak(args) -> dict:
                socat_period_s=args.socat_period_s, load_procs=args.load_procs)
 
 
+def _startup(args) -> dict:
+    from ..bench.startup_bench import run
+    return run(gesture=args.gesture, repeats=args.repeats)
+
+
 def _camera(args) -> dict:
     from ..bench.camera_bench import run
     return run(seconds=args.seconds, config_path=config_path(args), photo=args.photo)
@@ -146,6 +151,10 @@ def register(sub, common) -> None:
     brs.add_argument("--keep", metavar="DIR", help="keep the run's files (config, logs, interactions) here")
     brs.add_argument("--socat-period-s", type=float, default=120.0, help="socat is killed this often")
     brs.add_argument("--load-procs", type=int, default=0, help="busy-loop processes competing for the cores")
+    bst = bench("startup", _startup, help="a real daemon's start-up and first-gesture latency, cold numba "
+                "cache (an empty directory) then warm")
+    bst.add_argument("--gesture", default="POINT", help="the first gesture (POINT: the key-pose IK)")
+    bst.add_argument("--repeats", type=int, default=2, help="cold + warm pairs, each from an empty cache")
     bc = bench("camera", _camera, help="speaker detection fps with executor lateness")
     bc.add_argument("--seconds", type=float, default=10.0)
     bc.add_argument("--photo", help="face photo the test video is made from (default: the shared astronaut)")
