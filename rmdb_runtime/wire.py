@@ -147,6 +147,15 @@ def is_finite_number(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
+def known_keys(args: dict, known, cmd: str) -> None:
+    """Refuse an argument `cmd` does not take, naming it and the ones it does: a misspelt or
+    misplaced key (a gesture parameter beside `params`) must not be dropped without a word."""
+    unknown = sorted(set(args) - set(known))
+    if unknown:
+        takes = ", ".join(sorted(known)) or "no arguments"
+        raise _bad(unknown[0], f"is not an argument of {cmd}; it takes: {takes}")
+
+
 def text_field(args: dict, key: str, max_chars: int = MAX_TEXT_CHARS) -> str:
     """A required non-empty string of at most `max_chars` characters."""
     v = args.get(key)

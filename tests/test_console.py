@@ -125,6 +125,57 @@ def test_commands_take_the_control_sockets_path_and_refusals(console_daemon):
     console_daemon.alive(window_s=0.5)
 
 
+def _socket_line(sock_path, line: bytes) -> dict:
+    """One raw request line over the control socket -> its reply (the envelope as sent)."""
+    import socket
+
+    with socket.socket(socket.AF_UNIX) as s:
+        s.settimeout(5.0)
+        s.connect(str(sock_path))
+        s.sendall(line + b"\n")
+        reply = b""
+        while not reply.endswith(b"\n"):
+            chunk = s.recv(65536)
+            assert chunk, "the daemon closed the connection without a reply"
+            reply += chunk
+    return json.loads(reply)
+
+
+@pytest.mark.parametrize("body, key", [
+    ({"cmd": "gesture", "args": {"name": "BYEBYE", "speed": 0}}, "speed"),     # a param beside params
+    ({"cmd": "hear", "args": {"sentence": "hi", "at": [0, 1]}}, "at"),         # speaker_at misnamed
+    ({"cmd": "gesture", "args": {"name": "BYEBYE"}, "extra": 1}, "extra"),     # a stray top-level key
+    ({"cmd": "status", "args": {"verbose": True}}, "verbose"),                 # a command taking none
+])
+def test_an_unknown_argument_is_refused_naming_it_on_the_console_and_the_socket(console_daemon, body, key):
+    base, headers = console_daemon.base_url, {"X-RMDB-Token": console_daemon.token}
+    line = json.dumps(body).encode()
+    code, text = http_status(base + "api/command", line, headers)
+    reply = json.loads(text)
+    socket_reply = _socket_line(console_daemon.sock, line)
+    assert code == 400 and reply["ok"] is False and reply["error"]["code"] == "bad_params", reply
+    assert f"'{key}' is not an argument of {body['cmd']}" in reply["error"]["message"]
+    assert reply["error"] == socket_reply["error"]   # one validation for both
+    if body["cmd"] == "gesture":   # the arguments it takes are listed
+        assert "it takes: layer, name, params, wait" in reply["error"]["message"]
+    console_daemon.alive(window_s=0.3)
+
+
+def test_a_body_that_is_not_a_request_object_is_a_400_and_an_oversized_one_a_json_413(console_daemon):
+    base, headers = console_daemon.base_url, {"X-RMDB-Token": console_daemon.token}
+    code, text = http_status(base + "api/command", b"[1, 2, 3]", headers)
+    reply = json.loads(text)
+    assert code == 400 and reply["error"]["code"] == "bad_request", reply
+    assert "must be a JSON object" in reply["error"]["message"]
+    code, text = http_status(base + "api/command", b'{"cmd": 5}', headers)
+    assert code == 400 and json.loads(text)["error"]["code"] == "bad_request"
+    big = json.dumps({"cmd": "say", "args": {"sentence": "x" * 70_000}}).encode()   # over 64 KiB
+    code, text = http_status(base + "api/command", big, headers)
+    reply = json.loads(text)   # JSON, as the socket answers, not aiohttp's plain text
+    assert code == 413 and reply["ok"] is False and reply["error"]["code"] == "too_long", reply
+    console_daemon.alive(window_s=0.3)
+
+
 def test_the_robot_model_renders(page, tmp_path):
     shot = tmp_path / "console.png"
     page.screenshot(path=str(shot))

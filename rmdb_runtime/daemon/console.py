@@ -47,7 +47,9 @@ from aiohttp import WSMsgType, web
 
 from ..errors import ConfigError
 from ..robot.urdf import urdf_text
+from .. import wire
 from ..wire import WireError, dumps_strict, parse_request_line
+from .control import error_reply, request_envelope, request_id
 from .state_stream import TOPICS
 
 log = logging.getLogger("rmdb.console")
@@ -104,6 +106,7 @@ def token_matches(presented: str | None, token: str) -> bool:
 ERROR_STATUS = {"bad_json": 400, "bad_request": 400, "bad_params": 400, "unknown_command": 400,
                 "too_long": 413, "driver_fault": 409, "busy": 503, "internal": 500}
 BAD_REQUEST_STATUS = 400
+NOT_ALLOWED_STATUS = 403   # a command the console does not offer (shutdown, watch)
 
 
 def reply_status(reply: dict) -> int:
@@ -155,11 +158,15 @@ class ReplaySource:
         return self.stream.subscribe(topics, rate_hz, queue_len)
 
     async def command(self, body: bytes, req: dict) -> tuple[int, dict]:
-        cmd, rid = req["cmd"], req.get("id")
+        rid, cmd, args = request_envelope(req)
         if cmd not in REPLAY_COMMANDS:
             return REPLAY_REFUSED_STATUS, {"id": rid, "ok": False, "error": {
                 "code": "replay", "message": f"replay: no robot ({cmd} needs the live daemon; this console "
                                              f"plays {self.path})"}}
+        try:
+            wire.known_keys(args, (), cmd)   # what a replay answers takes no arguments
+        except WireError as exc:
+            return BAD_REQUEST_STATUS, error_reply(rid, exc.code, str(exc))
         if cmd == "gestures":
             result = self.gestures
         else:
@@ -262,16 +269,20 @@ class ConsoleServer:
 
     async def _command(self, request: web.Request) -> web.Response:
         """One control request, through the control server's own path, if the console allows it."""
-        body = await request.read()
+        try:
+            body = await request.read()
+        except web.HTTPRequestEntityTooLarge:   # the socket's reply to an over-long line, as JSON
+            return _json(error_reply(None, "too_long", f"request body longer than "
+                                f"{self.source.max_request_bytes} bytes"), ERROR_STATUS["too_long"])
+        req = None
         try:
             req = parse_request_line(body)
-        except WireError as exc:
-            return _json({"id": None, "ok": False, "error": {"code": exc.code, "message": str(exc)}}, 400)
-        cmd = req.get("cmd") if isinstance(req, dict) else None
+            rid, cmd, _ = request_envelope(req)
+        except WireError as exc:   # not JSON, or not a request: the socket's refusal, as a 400
+            return _json(error_reply(request_id(req), exc.code, str(exc)), BAD_REQUEST_STATUS)
         if cmd not in CONSOLE_COMMANDS:
-            return _json({"id": req.get("id") if isinstance(req, dict) else None, "ok": False,
-                          "error": {"code": "not_allowed", "message": f"{cmd!r:.60} is not a console "
-                                    f"command; allowed: {', '.join(sorted(CONSOLE_COMMANDS))}"}}, 403)
+            return _json(error_reply(rid, "not_allowed", f"{cmd!r:.60} is not a console command; allowed: "
+                                f"{', '.join(sorted(CONSOLE_COMMANDS))}"), NOT_ALLOWED_STATUS)
         status, reply = await self.source.command(body, req)
         return _json(reply, status)
 

@@ -5,7 +5,8 @@ Reply:    {"id": 7, "ok": true, "result": {...}}
           {"id": 7, "ok": false, "error": {"code": "bad_params", "message": "..."}}
 
 Arguments may also sit beside "cmd" ({"cmd": "watch", "rate_hz": 30}); one given both there
-and under "args" is refused. A streaming command (`watch`) is answered once, then sends one
+and under "args" is refused, and so is an argument the command does not take (bad_params,
+naming it and the ones it takes: handlers declare theirs with `takes`). A streaming command (`watch`) is answered once, then sends one
 JSON line per message until the client closes or the stream drops it (a reader that does
 not keep up); the connection takes no further requests meanwhile (input is ignored).
 
@@ -30,6 +31,7 @@ from dataclasses import dataclass
 from typing import AsyncIterator, Awaitable, Callable
 
 from ..errors import RmdbError
+from .. import wire
 from ..wire import WireError, dumps_strict, parse_request_line
 
 log = logging.getLogger("rmdb.control")
@@ -121,7 +123,7 @@ class ControlServer:
                     if nl < 0:
                         if len(buf) > self.max_line_bytes:
                             if not discarding:
-                                await self._reply(writer, _error(None, "too_long",
+                                await self._reply(writer, error_reply(None, "too_long",
                                                   f"request line longer than {self.max_line_bytes} bytes"))
                                 discarding = True
                             buf.clear()
@@ -131,7 +133,7 @@ class ControlServer:
                         discarding = False
                         continue
                     if len(line) > self.max_line_bytes:
-                        await self._reply(writer, _error(None, "too_long",
+                        await self._reply(writer, error_reply(None, "too_long",
                                           f"request line longer than {self.max_line_bytes} bytes"))
                         continue
                     if line.strip():
@@ -207,49 +209,70 @@ class ControlServer:
             req = parse_request_line(line)
         except WireError as exc:
             self.errors += 1
-            return _error(None, exc.code, str(exc)), None
-        if not isinstance(req, dict):
+            return error_reply(None, exc.code, str(exc)), None
+        try:
+            rid, cmd, args = request_envelope(req)
+        except RequestError as exc:
             self.errors += 1
-            return _error(None, "bad_request", "a request must be a JSON object"), None
-        rid = req.get("id")
-        if rid is not None and not isinstance(rid, (int, str)):
-            rid = None
-        cmd, args = req.get("cmd"), req.get("args", {})
-        if not isinstance(cmd, str):
-            self.errors += 1
-            return _error(rid, "bad_request", "'cmd' must be a string"), None
-        if not isinstance(args, dict):
-            self.errors += 1
-            return _error(rid, "bad_request", "'args' must be an object"), None
-        beside = {k: v for k, v in req.items() if k not in ENVELOPE_KEYS}
-        twice = sorted(set(beside) & set(args))
-        if twice:
-            self.errors += 1
-            return _error(rid, "bad_request", f"{twice[0]!r} given both beside 'cmd' and in 'args'"), None
-        args = {**args, **beside}
+            return error_reply(request_id(req), exc.code, str(exc)), None
         handler = self.handlers.get(cmd)
         if handler is None:
             self.errors += 1
-            return _error(rid, "unknown_command",
+            return error_reply(rid, "unknown_command",
                           f"unknown command {cmd!r}; known: {', '.join(sorted(self.handlers))}"), None
         try:
+            wire.known_keys(args, getattr(handler, "arg_keys", ()), cmd)
             result = await handler(args)
         except RequestError as exc:
             self.errors += 1
-            return _error(rid, exc.code, str(exc)), None
+            return error_reply(rid, exc.code, str(exc)), None
         except RmdbError as exc:
             self.errors += 1
-            return _error(rid, "bad_params", str(exc)), None
+            return error_reply(rid, "bad_params", str(exc)), None
         except Exception as exc:  # noqa: BLE001 - a bad request must never take the daemon down
             self.errors += 1
             log.exception("control command %s failed", cmd)
-            return _error(rid, "internal", f"{type(exc).__name__}: {exc}"), None
+            return error_reply(rid, "internal", f"{type(exc).__name__}: {exc}"), None
         if isinstance(result, StreamingReply):
             return {"id": rid, "ok": True, "result": result.result}, result
         return {"id": rid, "ok": True, "result": result}, None
 
 
-def _error(rid, code: str, message: str) -> dict:
+def takes(*keys: str):
+    """Declare the arguments a handler reads: dispatch refuses any other key (bad_params,
+    naming it); a handler without the declaration takes none."""
+    def mark(handler):
+        handler.arg_keys = frozenset(keys)
+        return handler
+    return mark
+
+
+def request_id(req) -> int | str | None:
+    """The request's id when it is one a reply may echo (an int or a string), else None."""
+    rid = req.get("id") if isinstance(req, dict) else None
+    return rid if isinstance(rid, (int, str)) and not isinstance(rid, bool) else None
+
+
+def request_envelope(req) -> tuple[int | str | None, str, dict]:
+    """A parsed request -> (id, cmd, args), the arguments beside "cmd" merged into "args";
+    RequestError (bad_request) for a request that is not an object, a cmd that is not a
+    string, args that are not an object, or an argument given in both places. The socket and
+    the console both take this path."""
+    if not isinstance(req, dict):
+        raise RequestError("bad_request", f"a request must be a JSON object, got {type(req).__name__}")
+    cmd, args = req.get("cmd"), req.get("args", {})
+    if not isinstance(cmd, str):
+        raise RequestError("bad_request", "'cmd' must be a string")
+    if not isinstance(args, dict):
+        raise RequestError("bad_request", "'args' must be an object")
+    beside = {k: v for k, v in req.items() if k not in ENVELOPE_KEYS}
+    twice = sorted(set(beside) & set(args))
+    if twice:
+        raise RequestError("bad_request", f"{twice[0]!r} given both beside 'cmd' and in 'args'")
+    return request_id(req), cmd, {**args, **beside}
+
+
+def error_reply(rid, code: str, message: str) -> dict:
     return {"id": rid, "ok": False, "error": {"code": code, "message": message}}
 
 

@@ -1,5 +1,7 @@
 """The control socket's commands: each checks its JSON arguments at the wire and calls the
-Runtime's public API (so the socket, the demo and the tests drive the same methods).
+Runtime's public API (so the socket, the demo and the tests drive the same methods). Each
+declares the arguments it reads (`takes`); any other key is refused naming it, so a typo or a
+misplaced key is never ignored silently.
 
     ping      {}                                         -> {"pid"}
     status    {}                                         -> the daemon's status
@@ -22,8 +24,11 @@ from __future__ import annotations
 import os
 
 from .. import wire
-from .control import StreamingReply
+from .control import StreamingReply, takes
 from .state_stream import DEFAULT_QUEUE_LEN, DEFAULT_RATE_HZ
+
+
+WATCH_ARGS = ("topics", "rate_hz", "queue_len")
 
 
 def make_handlers(rt) -> dict:
@@ -35,6 +40,7 @@ def make_handlers(rt) -> dict:
     async def status(args: dict) -> dict:
         return rt.status()
 
+    @takes("name", "params", "layer", "wait")
     async def gesture(args: dict) -> dict:
         name = wire.name_field(args, "name")
         params = wire.gesture_params(args.get("params"))
@@ -56,6 +62,7 @@ def make_handlers(rt) -> dict:
         rt.shutdown()
         return {"shutting_down": True}
 
+    @takes("sentence", "speaker", "speaker_at", "wait")
     async def hear(args: dict) -> dict:
         sentence = wire.text_field(args, "sentence")
         at = args.get("speaker_at")
@@ -65,6 +72,7 @@ def make_handlers(rt) -> dict:
         wait = wire.flag_field(args, "wait", True)
         return await rt.hear(sentence, speaker=speaker, at=at, wait=wait)
 
+    @takes("id", "at", "leave")
     async def person(args: dict) -> dict:
         pid = wire.name_field(args, "id")
         if wire.flag_field(args, "leave", False):
@@ -73,6 +81,7 @@ def make_handlers(rt) -> dict:
         arrived = await rt.person_at(pid, wire.position_m(args.get("at"), "at"))
         return {"people": len(rt.people), "arrived": arrived}
 
+    @takes("sentence", "emotion")
     async def say(args: dict) -> dict:
         sentence = wire.text_field(args, "sentence")
         emotion = wire.name_field(args, "emotion", default="NORMAL")
@@ -84,6 +93,7 @@ def make_handlers(rt) -> dict:
     async def metrics(args: dict) -> dict:
         return {"content_type": rt.metrics.content_type(), "text": rt.metrics_text().decode()}
 
+    @takes(*WATCH_ARGS)
     async def watch(args: dict) -> StreamingReply:
         return await watch_handler(rt.stream)(args)   # the stream looked up per request
 
@@ -95,6 +105,7 @@ def make_handlers(rt) -> dict:
 def watch_handler(stream):
     """The `watch` command over `stream` (a StateStream: the daemon's, or a replay's)."""
 
+    @takes(*WATCH_ARGS)
     async def watch(args: dict) -> StreamingReply:
         sub = stream.subscribe(args.get("topics"), args.get("rate_hz", DEFAULT_RATE_HZ),
                                args.get("queue_len", DEFAULT_QUEUE_LEN))
