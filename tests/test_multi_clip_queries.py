@@ -110,3 +110,33 @@ def test_cli_refuses_examples_it_cannot_honour_before_reading_any_data(tmp_path)
         evaluate_retrieval(f"msrc12:{tmp_path}", None, "bomf", 1, 0, examples=0)
     with pytest.raises(RmdbError, match="--examples > 1 takes clips of other persons"):
         evaluate_retrieval(f"msrc12:{tmp_path}", None, "bomf", 1, 0, protocol="within-person", examples=2)
+
+
+def test_an_evaluation_that_would_make_no_query_is_refused_naming_the_flag(tmp_path):
+    from rmdb_runtime.cli.db import check_queries, evaluate_retrieval
+    from rmdb_runtime.errors import RmdbError
+
+    with pytest.raises(RmdbError, match=r"--queries-per-gesture: 0 is out of range"):
+        evaluate_retrieval(f"msrc12:{tmp_path}", None, "bomf", 0, 0)
+    rng = np.random.default_rng(7)
+    recs = _recordings(rng, [2.0, 2.0, 3.5, 3.5], ["p01", "p02", "p03", "p04"])
+    check_queries(recs, 1, 0, "leave-one-person-out", 3, tmp_path)   # three others: one left to search
+    # four persons, leave-one-person-out: four clips by distinct persons leave nobody to search
+    with pytest.raises(RmdbError, match=r"--examples: 4 leaves no query to evaluate.*at most 3 here"):
+        check_queries(recs, 1, 0, "leave-one-person-out", 4, tmp_path)
+    check_queries(recs, 1, 0, "thesis", 4, tmp_path)                 # the thesis' protocol searches them
+    with pytest.raises(RmdbError, match=r"--examples: 9 .*at most 4 here"):
+        check_queries(recs, 1, 0, "thesis", 9, tmp_path)
+
+
+def test_cli_evaluate_with_more_clips_than_persons_exits_1_with_one_line(shared_data):
+    import subprocess
+    import sys
+
+    proc = subprocess.run([sys.executable, "-m", "rmdb_runtime.cli", "db", "evaluate",
+                           "--data", f"msrc12:{shared_data / 'msrc12'}", "--persons", "p01,p03",
+                           "--examples", "2", "--queries-per-gesture", "1", "--method", "bomf"],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    assert "--examples: 2 leaves no query to evaluate" in proc.stderr and "Traceback" not in proc.stderr
+    assert "mAP" not in proc.stdout

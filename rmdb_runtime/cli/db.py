@@ -75,11 +75,14 @@ def evaluate_retrieval(data: str, persons: str | None, method: str | None, per_g
         raise RmdbError(f"--examples: {examples} is out of range (at least 1)")
     if examples > 1 and protocol == "within-person":
         raise RmdbError("--examples > 1 takes clips of other persons: use --protocol leave-one-person-out or thesis")
+    if per_gesture < 1:
+        raise RmdbError(f"--queries-per-gesture: {per_gesture} is out of range (at least 1)")
     t0 = time.perf_counter()
     recs, skipped = load_msrc12(directory, parse_persons(persons), progress=Progress("load"))
     load_s = time.perf_counter() - t0
     if protocol == "leave-one-person-out" and len({r.person for r in recs}) < 2:
         raise RmdbError(f"{directory}: leave-one-person-out needs recordings of two or more persons")
+    check_queries(recs, per_gesture, seed, protocol, examples, directory)
     cfg = replace(RetrievalConfig(), seed=seed, refine=refine)
     for key, value in (("k_m", k_m), ("k_a", k_a), ("levels", levels), ("expand", expand)):
         if value is not None:
@@ -118,6 +121,22 @@ def evaluate_retrieval(data: str, persons: str | None, method: str | None, per_g
     result["skipped"] = [{"file": f, "reason": r} for f, r in skipped]
     result["data"] = str(directory)
     return result
+
+
+def check_queries(recs, per_gesture: int, seed: int, protocol: str, examples: int, directory) -> None:
+    """RmdbError naming the flag when the evaluation would make no query (a mAP of nothing
+    reads as 0.000): too many --examples for the persons, or no true instance to find."""
+    from ..motion.classify.evaluation import max_examples, plan_queries
+
+    if plan_queries(recs, per_gesture, seed, protocol, examples=examples):
+        return
+    n_persons = len({r.person for r in recs})
+    if examples > 1:
+        raise RmdbError(f"--examples: {examples} leaves no query to evaluate: with {n_persons} persons under "
+                        f"--protocol {protocol} each query's clips need more persons of its gesture; "
+                        f"at most {max_examples(recs, protocol)} here")
+    raise RmdbError(f"{directory}: no recording has a true instance to find under --protocol {protocol} "
+                    f"({len(recs)} recordings of {n_persons} persons; see --persons)")
 
 
 def query_index(index: str, query: str, top: int) -> dict:

@@ -189,6 +189,48 @@ def score_ranking(spans, recs: list[TaggedRecording], gesture: str, allowed: np.
             "found_in_top": in_top / n_true if n_true else 0.0, "by_person": by_person}
 
 
+def plan_queries(recs: list[TaggedRecording], per_gesture: int, seed: int, protocol: str,
+                 query_persons: list[str] | None = None, examples: int = 1,
+                 masks: list[np.ndarray] | None = None) -> list[tuple[int, int]]:
+    """The (recording, tag index) queries `evaluate` makes: only those with a true instance to
+    find, by `query_persons` when given, and with `examples` > 1 only those whose gesture other
+    persons performed often enough (`others_needed`); cheap, no features. `masks`: each
+    recording's searched set, when the caller has them."""
+    if masks is None:
+        masks = [searched(recs, i, protocol) for i in range(len(recs))]
+    gestures_of = np.array([r.gesture for r in recs])
+    persons = np.array([r.person for r in recs])
+    # a query needs a true instance to find: within one person, a second recording of its gesture;
+    # under the thesis' protocol its own recording's other repetitions count
+    if protocol == "thesis":
+        eligible = np.array([len(r.tags) > 1 or ((gestures_of == r.gesture).sum() > 1) for r in recs])
+    else:
+        eligible = np.array([(m & (gestures_of == r.gesture)).any() for r, m in zip(recs, masks)])
+    if query_persons is not None:
+        eligible &= np.isin(persons, [p.lower() for p in query_persons])
+    if examples > 1:          # a query needs other persons' clips, and (LOPO) someone left to search
+        eligible &= other_persons(recs) >= others_needed(examples, protocol)
+    return choose_queries(recs, per_gesture, seed, eligible)
+
+
+def other_persons(recs: list[TaggedRecording]) -> np.ndarray:
+    """Per recording, how many other persons performed its gesture (clips for `examples`)."""
+    return np.array([len({x.person for x in recs if x.gesture == r.gesture and x.person != r.person})
+                     for r in recs])
+
+
+def others_needed(examples: int, protocol: str) -> int:
+    """Other persons a query of `examples` clips needs: one per clip beyond its own, and under
+    leave-one-person-out one more, since none of the clips' persons is searched."""
+    return examples if protocol == "leave-one-person-out" else examples - 1
+
+
+def max_examples(recs: list[TaggedRecording], protocol: str) -> int:
+    """The largest `examples` for which some query of `recs` has clips by enough other persons."""
+    most = int(other_persons(recs).max()) if recs else 0
+    return most + 1 - others_needed(1, protocol)   # others_needed is examples less a constant
+
+
 def choose_examples(recs: list[TaggedRecording], query: tuple[int, int], n: int, seed: int) -> list[tuple[int, int]]:
     """A query of `n` reference clips (beyond the thesis: a lab gives several): the query's own
     clip first, then one of the same gesture by each of `n` - 1 other persons (persons, their
@@ -300,21 +342,8 @@ def evaluate(recs: list[TaggedRecording], methods=METHODS, per_gesture: int = 10
     if examples > 1 and protocol == "within-person":
         raise ValueError("examples > 1 takes clips of other persons: not a within-person query")
     masks = [searched(recs, i, protocol) for i in range(len(recs))]
-    gestures_of = np.array([r.gesture for r in recs])
     persons = np.array([r.person for r in recs])
-    # a query needs a true instance to find: within one person, a second recording of its gesture;
-    # under the thesis' protocol its own recording's other repetitions count
-    if protocol == "thesis":
-        eligible = np.array([len(r.tags) > 1 or ((gestures_of == r.gesture).sum() > 1) for r in recs])
-    else:
-        eligible = np.array([(m & (gestures_of == r.gesture)).any() for r, m in zip(recs, masks)])
-    if query_persons is not None:
-        eligible &= np.isin(persons, [p.lower() for p in query_persons])
-    if examples > 1:          # a query needs other persons' clips, and (LOPO) someone left to search
-        n_other = np.array([len({x.person for x in recs if x.gesture == r.gesture and x.person != r.person})
-                            for r in recs])
-        eligible &= n_other >= (examples if protocol == "leave-one-person-out" else examples - 1)
-    queries = choose_queries(recs, per_gesture, seed, eligible)
+    queries = plan_queries(recs, per_gesture, seed, protocol, query_persons, examples, masks)
     clips = {q: choose_examples(recs, q, examples, seed) if examples > 1 else [q] for q in queries}
     frames = sum(r.seq.n_frames for r in recs)
     result = {"recordings": len(recs), "frames": int(frames), "persons": sorted(set(persons)),
