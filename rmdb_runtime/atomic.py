@@ -46,3 +46,21 @@ def _is_special(path: Path) -> bool:
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     with atomic_open(path, "w") as fh:
         fh.write(text)
+
+
+def output_directory(path: str | os.PathLike, flag: str = "--out") -> Path:
+    """`path` made a directory (with its parents) for output; RmdbError naming `flag` when it,
+    or a parent, exists as something else (a file): one line, not mkdir's traceback."""
+    from .errors import RmdbError
+
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise RmdbError(f"{flag} {path}: exists and is not a directory (an output directory is "
+                        "made here)") from None
+    except NotADirectoryError:
+        raise RmdbError(f"{flag} {path}: a parent of it is a file, not a directory") from None
+    except OSError as exc:
+        raise RmdbError(f"{flag} {path}: cannot make the directory: {exc.strerror}") from None
+    return path

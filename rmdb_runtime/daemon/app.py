@@ -86,6 +86,16 @@ class Runtime:
         the CPU allows); ignored on the real clock. charge_compute: on a virtual clock, work
         (keywords, rules, synthesis, planning) takes its measured CPU time of simulated time,
         as on the robot, instead of none (clock.VirtualClock)."""
+        try:
+            self._build(config, clock_speed, charge_compute)
+        except BaseException:
+            # a step after the planner that fails (a missing rule directory, a bad console.listen)
+            # must not leave its worker process for the interpreter's exit to trip over
+            if getattr(self, "executor", None) is not None:
+                self.executor.close()
+            raise
+
+    def _build(self, config: Config, clock_speed: float | None, charge_compute: bool) -> None:
         self.config = config
         self.robot = load_description(config.robot_description)
         self.clock = make_clock(config.clock)

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..atomic import output_directory
 from ..errors import RmdbError
 from .store import GestureEntry, save_entry, write_provenance
 from ..motion.dtw import warp_to
@@ -214,8 +215,7 @@ def build(out_dir: str | Path, spec, robot, library, progress=print, only=None, 
     import yaml
 
     t0 = time.perf_counter()
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_directory(out_dir)
     from ..robot.collision import SelfCollisionChecker
 
     jobs = jobs or os.cpu_count() or 1

@@ -32,7 +32,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..atomic import atomic_open, atomic_write_text
+from ..atomic import atomic_open, atomic_write_text, output_directory
 from ..errors import MocapError, RmdbError
 from ..motion.classify.bag_of_features import BagOfFeatures, Factor, in_threads
 from ..motion.classify.features import FeatureConfig
@@ -43,6 +43,7 @@ from ..motion.mocap.load import LoadOptions, load_capture, parse_source
 INDEX_VERSION = 1
 MANIFEST = "manifest.json"
 FEATURE_CACHE = "features"
+DAMAGED = "the file is truncated or corrupt; rebuild the index with `rmdb db index`"
 _GLOBS = {"bvh": ("*.bvh",), "c3d": ("*.c3d",), "kinect": ("*.csv",), "msrc12": ("*.csv",)}
 _HASH_CHUNK_BYTES = 1 << 20
 RESIDENT_ROWS_MB = 16.0      # window rows above this are scored in chunks whose pages are let go
@@ -210,8 +211,7 @@ def build_index(data: str | list[str], out: str | Path, method: str = "bomf", cf
     """Build an index of every capture in `data` (one FORMAT:DIR/FILE or several) into `out`."""
     if method not in METHODS:
         raise RmdbError(f"--method: unknown {method!r}; one of {', '.join(METHODS)}")
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_directory(out)
     cache = Path(cache_dir) if cache_dir else out / FEATURE_CACHE
     jobs = jobs or os.cpu_count() or 1
     t0, cpu0 = time.perf_counter(), time.process_time()
@@ -496,10 +496,15 @@ def open_index(directory: str | Path, resident_rows_mb: float = RESIDENT_ROWS_MB
     rows larger than `resident_rows_mb` are scanned in chunks that do not stay resident."""
     directory = Path(directory)
     path = directory / MANIFEST
+    if directory.exists() and not directory.is_dir():
+        raise RmdbError(f"{directory}: not an index (a file; an index is the directory `rmdb db index --out` "
+                        "wrote)")
     try:
         manifest = json.loads(path.read_text())
     except FileNotFoundError:
         raise RmdbError(f"{directory}: not an index (no {MANIFEST}; build one with `rmdb db index`)") from None
+    except OSError as exc:
+        raise RmdbError(f"{path}: {exc.strerror}") from None
     except json.JSONDecodeError as exc:
         raise RmdbError(f"{path}: line {exc.lineno}: {exc.msg}") from None
     if _need(manifest, "version", path, int) != INDEX_VERSION:
@@ -519,7 +524,7 @@ def open_index(directory: str | Path, resident_rows_mb: float = RESIDENT_ROWS_MB
         try:
             return np.load(f, mmap_mode="r" if mmap else None, allow_pickle=False)
         except (OSError, ValueError) as exc:
-            raise RmdbError(f"{f}: {exc}") from None
+            raise RmdbError(f"{f}: {exc}: {DAMAGED}") from None
 
     idx = MotionIndex(method, cfg, feature_cfg)
     bag = None
@@ -540,7 +545,7 @@ def open_index(directory: str | Path, resident_rows_mb: float = RESIDENT_ROWS_MB
         try:
             mapped = _MappedRows(directory / names["rows"])
         except (OSError, ValueError) as exc:
-            raise RmdbError(f"{directory / names['rows']}: {exc}") from None
+            raise RmdbError(f"{directory / names['rows']}: {exc}: {DAMAGED}") from None
         arrays["rows"] = mapped.array
     n_frames = int(np.asarray(arrays["rec_len"]).sum())
     if len(arrays["rec_len"]) != len(recs) or arrays["dp"].shape[0] != n_frames or arrays["valid"].shape[0] != n_frames:

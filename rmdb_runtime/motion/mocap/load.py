@@ -40,6 +40,9 @@ def parse_source(text: str) -> tuple[str, Path]:
     if sep and fmt.lower() in FORMATS:
         return fmt.lower(), Path(rest)
     path = Path(text)
+    if sep and fmt.isalnum() and not path.exists():   # 'wav:FILE': the prefix is what is wrong
+        raise MocapError(Path(rest), f"unknown format prefix {fmt + ':'!r}; one of "
+                                     f"{', '.join(f + ':' for f in FORMATS)}")
     if path.is_dir():
         raise MocapError(path, f"a directory needs a format prefix ({', '.join(f + ':' for f in FORMATS)})")
     fmt = _EXTENSIONS.get(path.suffix.lower())
