@@ -99,7 +99,7 @@ def test_a_runtime_that_fails_to_build_leaves_no_planner_worker_running(tmp_path
     from rmdb_runtime.errors import RmdbError
 
     cfg = load_config(write_config(tmp_path, **{"executor.planner": "process", **override}))
-    assert multiprocessing.active_children() == []
+    before = {p.pid for p in multiprocessing.active_children()}   # other tests' pools (loky) stay
     with pytest.raises(RmdbError):
         Runtime(cfg)
-    assert multiprocessing.active_children() == []
+    assert {p.pid for p in multiprocessing.active_children()} == before
