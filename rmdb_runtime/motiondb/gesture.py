@@ -16,7 +16,9 @@ database measured (`synthesis.ExampleSet`):
                  names, when it names some: BOW's trunk and neck)
 Then, beyond the thesis: one-hand gestures are mirrored onto the hand on the target's side (the
 database stores them left-handed); gestures whose file declares `key_pose_correction` (POINT,
-PUNCH) get the key-pose correction of `key_pose.py` (`gestures.correction` can choose others); `repeats` re-tiles the repeated cycle; `speed` resamples in
+PUNCH) get the key-pose correction of `key_pose.py` (`gestures.correction` can choose others); `repeats` re-tiles the repeated cycle
+(the keyframes' cycle for authored entries; for captured ones the waves `motion/cycles.py` finds in
+the played example, and a captured gesture without any takes no `repeats`); `speed` resamples in
 time, slowed further where a channel's velocity limit requires it; every frame is clipped to
 the joint limits.
 """
@@ -28,7 +30,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..robot.kinematics import marker
+from ..errors import GestureError
 from .store import GestureEntry
+from ..motion.cycles import find_cycle_boundaries, retile
 from ..motion.key_pose import correct_key_pose
 from ..motion.keyframes import KeyframeGesture
 from ..motion.mirror import mirror
@@ -94,6 +98,10 @@ class DatabaseGesture:
         flat = entry.frames.reshape(entry.n_examples, -1)
         d2 = ((flat[:, None, :] - flat[None, :, :]) ** 2).sum(axis=2)
         self._medoid = int(np.argmin(d2.sum(axis=1)))
+        self._cycle_bounds = self._find_cycle() if "repeats" in spec.parameters else None
+        if "repeats" in spec.parameters and self._cycle_bounds is None:
+            # nothing to repeat: the parameter is not offered (resolve_params refuses it)
+            self.parameters = {k: p for k, p in spec.parameters.items() if k != "repeats"}
         if self._hand:
             self._shoulder = marker(robot, robot.neutral[None], "shoulder_l")[0]
             hands = entry.params[:, [names.index(p) for p in HAND_TARGET]]
@@ -106,8 +114,27 @@ class DatabaseGesture:
             return self.spec.database.key_pose_correction
         return self.name in self.options.correction
 
+    def _find_cycle(self) -> np.ndarray | None:
+        """Frames at the same phase of each repeated cycle, b_0 < ... < b_n: the keyframes' own
+        cycle for an authored entry, the waves found in the played (medoid) example of a
+        captured one (the examples are aligned, so blends share them); None without any."""
+        if self.entry.cycle is not None:
+            start, period, stored = self.entry.cycle
+            return start + period * (np.arange(stored + 1) - 1)
+        if self.entry.origin != "captures":
+            return None
+        return find_cycle_boundaries(self.entry.frames[self._medoid], self.entry.rate_hz)
+
     def resolve_params(self, params):
-        return self.spec.resolve_params(params)
+        if "repeats" not in self.parameters and params and "repeats" in params:
+            if params["repeats"] != 1:
+                raise GestureError(f"{self.name}: the captured motion has no repeated cycle, so "
+                                   f"repeats={params['repeats']!r} cannot be played (only 1)")
+            params = {k: v for k, v in params.items() if k != "repeats"}
+        given = self.spec.resolve_params(params)
+        if "repeats" not in self.parameters:
+            given.pop("repeats", None)
+        return given
 
     def hand_target(self, target_l: np.ndarray) -> np.ndarray:
         """Where the (left) hand goes for a target in the left arm's frame of the room."""
@@ -214,14 +241,6 @@ class DatabaseGesture:
 
     def _repeat(self, frames: np.ndarray, key: int, repeats: int) -> tuple[np.ndarray, int]:
         """Play the repeated cycle `repeats` times instead of the examples' own count."""
-        if self.entry.cycle is None or repeats <= 0:
+        if self._cycle_bounds is None or repeats <= 0 or self._cycle_bounds[-1] >= len(frames):
             return frames, key
-        start, period, stored = self.entry.cycle
-        if repeats == stored or period <= 0 or start + (stored - 1) * period > len(frames):
-            return frames, key
-        cycle = frames[start:start + period]
-        tail = frames[start + (stored - 1) * period:]
-        out = np.concatenate([frames[:start]] + [cycle] * (repeats - 1) + [tail])
-        if key >= start + (stored - 1) * period:
-            key += (repeats - stored) * period
-        return out, min(key, len(out) - 1)
+        return retile(frames, key, self._cycle_bounds, repeats)
