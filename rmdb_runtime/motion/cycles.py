@@ -1,7 +1,8 @@
 """The repeated cycle of a captured motion (a wave), and playing it another number of times.
 
-The thesis' parameterised gestures (5.x) take a repetition count; an authored gesture knows
-its cycle from its keyframes, a captured one does not: the waves are found here. The motion's
+Beyond the thesis (Table 3.2: BYEBYE "wave hand several times", no parameter): this project's
+gestures take a repetition count, `repeats`. An authored gesture knows its cycle from its
+keyframes, a captured one does not: the waves are found here. The motion's
 oscillating part (each channel minus its moving mean over the longest period) is projected on
 its first principal component; the period is the lag of that signal's autocorrelation peak;
 the cycle boundaries are its peaks (the same phase of every wave) spaced about one period
