@@ -136,7 +136,13 @@ def test_a_parameterless_captured_gesture_plays_its_most_typical_example_unflatt
     tr = lib.synthesize("BYEBYE_BOTH")
     flat = e.frames.reshape(e.n_examples, -1)
     typical = int(np.argmin(((flat[:, None] - flat[None]) ** 2).sum(axis=(1, 2))))
-    assert np.allclose(tr.positions, e.frames[typical])
+    # played as captured up to where `repeats` (3 of its waves) cuts to the last wave's end,
+    # less the half wave before that seam over which the join is spread
+    bounds = g._cycle_bounds
+    kept = bounds[tr.params["repeats"]] - int(np.min(np.diff(bounds))) // 2
+    assert np.allclose(tr.positions[:kept], e.frames[typical][:kept])
+    after_seam = (len(e.frames[typical]) - bounds[-1]) // 2       # the last wave's end, past the spread
+    assert np.allclose(tr.positions[-after_seam:], e.frames[typical][-after_seam:])
     # the mean of the aligned waves would have lost part of their swing; the played one keeps it
     assert np.ptp(tr.positions, axis=0).sum() > np.ptp(e.frames.mean(axis=0), axis=0).sum()
 
