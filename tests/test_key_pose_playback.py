@@ -27,7 +27,10 @@ def lib(robot):
     return GestureLibrary(robot, REPO / "database" / "gestures", 30.0, REPO / "database" / "motion")
 
 
-PLAYED_SHARE = 0.8          # of a gesture's duration a --wait must last (it returns at the end)
+def played_after_key_s(traj) -> float:
+    """What of a gesture is played after its key pose: a --wait lasts at least that (the
+    transition goes to the key pose, thesis 3.5.4, and --wait returns at the end)."""
+    return traj.duration_s - traj.key_frames[0] / traj.rate_hz
 
 
 def make(robot, checker):
@@ -81,15 +84,15 @@ def test_byebye_both_wait_completes_after_most_of_the_gesture(robot, checker, li
         while not done.done():
             await clock.advance(1 / 30)
         task.cancel()
-        return done.result(), clock.now() - t0, traj.duration_s
+        return done.result(), clock.now() - t0, traj
 
-    outcome, waited_s, duration_s = asyncio.run(main())
+    outcome, waited_s, traj = asyncio.run(main())
     assert outcome == "completed"
-    assert waited_s >= PLAYED_SHARE * duration_s, (waited_s, duration_s)   # was 1.6 s of 13.3 s
+    assert waited_s >= played_after_key_s(traj), (waited_s, traj.duration_s)   # was 1.6 s of 13.3 s
 
 
 @pytest.mark.realclock
-def test_rmdb_gesture_byebye_both_wait_returns_completed_after_the_wave(tmp_path):
+def test_rmdb_gesture_byebye_both_wait_returns_completed_after_the_wave(tmp_path, lib):
     # no idle rule firing mid-wave (it would interrupt it, as it should)
     cfg = write_config(tmp_path, **{"rules.idle_s": 1000.0})
     with running_daemon(cfg, tmp_path / "control.sock"):
@@ -99,4 +102,6 @@ def test_rmdb_gesture_byebye_both_wait_returns_completed_after_the_wave(tmp_path
         assert r.returncode == 0, r.stderr           # past the CLI's default 10 s request timeout
         result = json.loads(r.stdout)
         assert result["outcome"] == "completed"
-        assert waited_s >= PLAYED_SHARE * result["duration_s"]    # was 1.6 s of 13.3 s
+        traj = lib.synthesize("BYEBYE_BOTH")
+        assert result["duration_s"] == pytest.approx(traj.duration_s)
+        assert waited_s >= played_after_key_s(traj)    # was 1.6 s of 13.3 s
