@@ -2,10 +2,14 @@
 
 from rmdb_runtime.rules import Interaction, Rule, gesture
 
+QUESTION_WORDS = ("where", "which way", "how do i", "how can i", "find")
+
 
 class _Directions(Rule):
     place = ""
     words: tuple = ()
+    # words that name the place only in a question ("leave" in "the train leaves at noon" is not the exit)
+    needs_question: tuple = ()
     reply = ""
     questions = ("where is the", "where is a", "how do i find the", "where can i find the",
                  "which way to the", "how do i get to the")
@@ -18,6 +22,9 @@ class _Directions(Rule):
         if self.place not in ctx.locations:
             return 0
         if not any(self.contains_any(k, self.words) for k in ctx.keywords):
+            return 0
+        plain = [w for w in self.words if w not in self.needs_question]
+        if not any(self.contains_any(k, plain) for k in ctx.keywords) and not ctx.heard(*QUESTION_WORDS):
             return 0
         return ctx.score_any(self.words) + ctx.score_any(["where", "way", "find", "go"])
 
@@ -36,6 +43,7 @@ class WhereBathroom(_Directions):
 
 class WhereExit(_Directions):
     place, words = "exit", ("exit", "out", "leave", "door")
+    needs_question = ("out", "leave", "door")
     reply = "The exit is that way, behind you on the right."
 
 

@@ -55,6 +55,8 @@ def test_the_receptionist_set_has_30_rules_using_every_gesture(shipped, robot):
     ("How old are you?", "HowOldAreYou", "POINT_AT_MYSELF"),
     ("Where is the bathroom?", "WhereBathroom", "POINT"),
     ("Where is the exit", "WhereExit", "POINT"),
+    ("How do I get out?", "WhereExit", "POINT"),
+    ("Which way is the door?", "WhereExit", "POINT"),
     ("Good morning", "GoodMorning", "BOW"),
     ("goodbye", "Goodbye", "GAZE"),
     ("you are strong", "YouAreStrong", "FLEX_MUSCLE"),
@@ -66,6 +68,14 @@ def test_utterances_select_the_expected_rule(shipped, sentence, rule, gesture):
     assert type(choice.rule).__name__ == rule
     assert choice.interaction.gestures[0].name == gesture
     assert choice.score > 0
+
+
+@pytest.mark.parametrize("sentence", ["The train to Boston leaves at noon.", "the train to boston leave network",
+                                      "I left my coat by the door", "we are out of coffee"])
+def test_leave_out_or_door_without_a_question_is_not_asked_for_the_exit(shipped, sentence):
+    # tester's report item 5: "leave" alone sent the visitor to the exit
+    choice = choose(shipped, sentence)
+    assert choice.rule is None or type(choice.rule).__name__ != "WhereExit"
 
 
 def test_the_appendix_c_trio_follows_the_kv_flags(shipped):
