@@ -5,8 +5,11 @@ for as words that sound alike ("who are you" -> "thank you", "this is Kondo" -> 
 go"). The recogniser then scores a few of the declared phrases against the audio itself
 (whisper_recognizer.py). Scoring all of them costs one decoder pass each, so the few are
 chosen here, cheaply, by how they sound: the phone edit distance between a phrase and the
-best-matching run of the free reading's phones (a visitor's lead-in such as "excuse me" does
-not count against the phrase).
+whole free reading, per phone of the phrase. Whole: a phrase must account for everything
+heard, since the scores per token that then decide say nothing about the audio a short
+phrase leaves out ("hello" scores well on "How old are you?", read "hello do not you", and
+"bathroom" on "The train to Boston leaves at noon.", read "welcome to the room"); a
+visitor's lead-in ("excuse me") costs its phones.
 
 Phones: ArpaBet without stress, from the CMU dictionary pocketsphinx ships, and for a word
 it lacks (names) from espeak-ng's grapheme-to-phoneme step (pronounce.py). Pure apart from
@@ -57,25 +60,24 @@ def phones(words: Sequence[str]) -> tuple[str, ...]:
     return tuple(p for w in words for p in word_phones(w))
 
 
-def infix_distance(target: Sequence[str], heard: Sequence[str]) -> int:
-    """Edits that turn some contiguous run of `heard` into `target` (Levenshtein with a free
-    start and end in `heard`: a lead-in or tail around the phrase costs nothing)."""
-    prev = [0] * (len(heard) + 1)
+def edit_distance(target: Sequence[str], heard: Sequence[str]) -> int:
+    """Levenshtein distance: insertions, deletions and substitutions turning `heard` into `target`."""
+    prev = list(range(len(heard) + 1))
     for i, x in enumerate(target, start=1):
         cur = [i]
         for j, y in enumerate(heard, start=1):
             cur.append(min(prev[j] + 1, cur[j - 1] + 1, prev[j - 1] + (x != y)))
         prev = cur
-    return min(prev)
+    return prev[-1]
 
 
 def sound_distance(phrase: Sequence[str], heard: Sequence[str]) -> float:
-    """0 (sounds the same) .. 1: phone edits between `phrase` and the run of the `heard`
-    words' phones closest to it, per phone of the phrase."""
+    """0 (sounds the same) .. 1 (or farther): phone edits between `phrase` and the whole of
+    the `heard` words' phones, per phone of the phrase, at most 1."""
     target = phones(phrase)
     if not target:
         return 1.0
-    return infix_distance(target, phones(heard)) / len(target)
+    return min(1.0, edit_distance(target, phones(heard)) / len(target))
 
 
 def nearest_phrases(heard: Sequence[str], phrases: Sequence[Sequence[str]], k: int,
