@@ -262,6 +262,7 @@ def summarize(rows: list[dict]) -> dict:
     expected = sum(len(r["expected"]) for r in rows)
     found = sum(len(r["found"]) for r in rows)
     quiet = [r for r in rows if not r["expected"]]
+    asked = [r for r in rows if r["expected"]]
     lat = sorted(x for r in rows for x in r["latency_s"])
     words = sum(r["words"] for r in rows)
     audio = sum(r["audio_s"] for r in rows)
@@ -269,6 +270,8 @@ def summarize(rows: list[dict]) -> dict:
             "keyword_recall": found / expected if expected else None, "expected_keywords": expected,
             "false_keyword_rate": (sum(bool(r["false"]) for r in quiet) / len(quiet)) if quiet else None,
             "false_rule_rate": (sum(r["rule"] is not None for r in quiet) / len(quiet)) if quiet else None,
+            # a question heard with a listened-for word it did not say: answered by the wrong rule
+            "wrong_keyword_rate": (sum(bool(r["false"]) for r in asked) / len(asked)) if asked else None,
             "unlistened_sentences": len(quiet),
             "wer": sum(r["edits"] for r in rows) / words if words else None,
             "latency_p50_s": lat[len(lat) // 2] if lat else None,
@@ -381,12 +384,16 @@ AGREEMENT_GRID = (NEVER_KEEP, 1.0, 0.75, 0.5, 0.3, 0.0)
 # whisper's forced scoring: (prior weight, the phrase's likelihood per token relative to the
 # free reading's, the phrases' greatest sound distance) (sensors/phrase_scoring.choose)
 LIKELIHOOD_GRID = (NEVER_KEEP,) + tuple((w, m, d) for w in (0.0, 0.25, 0.5, 1.0) for m in (0.7, 0.5, 0.4, 0.3)
-                                        for d in (0.4, 0.6, 1.0))
-FALSE_RULE_COST = 2.0   # tuning objective: recall - 2 x false-rule rate
+                                        for d in (0.4, 0.6, 0.8))
+FALSE_RULE_COST = 2.0   # tuning objective: recall - 2 x false-rule rate - 1 x wrong-keyword rate
+# a phrase forced onto a question it is not ("hello i do not want to go on" -> "how do i find
+# the information") answers the wrong rule: at least as bad as missing the question's keyword
+WRONG_KEYWORD_COST = 1.0
 
 
 def objective(s: dict) -> float:
-    return (s["keyword_recall"] or 0.0) - FALSE_RULE_COST * (s["false_rule_rate"] or 0.0)
+    return ((s["keyword_recall"] or 0.0) - FALSE_RULE_COST * (s["false_rule_rate"] or 0.0)
+            - WRONG_KEYWORD_COST * (s.get("wrong_keyword_rate") or 0.0))
 
 
 def cross_validate(decoded: dict[str, list[dict]], vocabulary, rules, agreements=(NEVER_KEEP,)) -> list[dict]:
