@@ -110,8 +110,8 @@ speech:                       # speech recognition (thesis 5.3.5)
   whisper_min_speech_prob: 0.4  # a window Whisper finds less likely speech gives no words
   whisper_phrase_candidates: 4  # the rules' phrases that sound like what Whisper heard, scored against the audio (0: off)
   whisper_min_likelihood: 0.5   # ... one replaces the free reading at this likelihood per token relative to it
-  whisper_prior_weight: 0.25    # ... after discounting this much of its score given silence
-  whisper_max_phrase_distance: 0.6  # ... among phrases this close in sound (phone edits per phone; 1: all)
+  whisper_prior_weight: 0.5     # ... after discounting this much of its score given silence
+  whisper_max_phrase_distance: 0.8  # ... among phrases this close in sound (phone edits per phone of the whole reading; 1: all)
   device: null                # sounddevice input device; null: the system default
   vad_window_s: 0.3           # end-of-utterance detection window
   vad_ratio: 0.9

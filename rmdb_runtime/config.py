@@ -186,10 +186,10 @@ class SpeechConfig:
                                                 "the free reading are scored against the audio; 0: off", min=0, max=32)
     whisper_min_likelihood: float = setting(0.5, "Whisper: a scored phrase replaces the free reading at this "
                                                  "likelihood per token relative to it", min=0.0, max=1.0)
-    whisper_prior_weight: float = setting(0.25, "Whisper: how much of a text's score given silence is "
+    whisper_prior_weight: float = setting(0.5, "Whisper: how much of a text's score given silence is "
                                                "discounted when phrases are scored (0..1)", min=0.0, max=1.0)
-    whisper_max_phrase_distance: float = setting(0.6, "Whisper: only phrases this close in sound (phone edits "
-                                                      "per phone) to the free reading are scored; 1: all", min=0.0, max=1.0)
+    whisper_max_phrase_distance: float = setting(0.8, "Whisper: only phrases this close in sound (phone edits "
+                                                      "per phone, against the whole free reading) are scored; 1: all", min=0.0, max=1.0)
     device: str | None = setting(None, "sounddevice input device (name or index); null: the default")
     vad_window_s: float = setting(0.3, "end-of-utterance detection window", gt=0.0)
     vad_ratio: float = setting(0.9, "share of silent frames that ends an utterance", gt=0.0, lt=1.0)

@@ -212,7 +212,7 @@ def test_no_tick_is_late_by_more_than_150_ms_while_the_whisper_recogniser_starts
 def test_forced_scoring_keeps_a_phrase_said_and_refuses_one_for_an_unrelated_sentence(tmp_path, whisper):
     """The rules' phrases that sound like the free reading are scored against the audio:
     "Please call me Kondo." gives its phrase above the kept likelihood; a sentence no rule
-    listens for gives none above it, and its free reading is kept."""
+    listens for gives none above it (or none sounds like it), and its free reading is kept."""
     from rmdb_runtime.sensors.phrase_scoring import choose
 
     s = whisper.settings
@@ -222,9 +222,11 @@ def test_forced_scoring_keeps_a_phrase_said_and_refuses_one_for_an_unrelated_sen
     assert phrase == "please call me kondo" and likelihood >= s.min_likelihood
     other = read_pcm(speak(tmp_path / "coffee.wav", "The coffee was too hot to drink."))
     scores = whisper.hear(other).scores
-    assert scores.phrases and all(p[3] <= s.max_phrase_distance for p in scores.phrases)
-    phrase, likelihood = choose(scores, s.prior_weight, s.max_phrase_distance)
-    assert phrase and likelihood < s.min_likelihood
+    phrase = ""
+    if scores is not None:    # no phrase may sound like it at all: then none is scored
+        assert all(p[3] <= s.max_phrase_distance for p in scores.phrases)
+        phrase, likelihood = choose(scores, s.prior_weight, s.max_phrase_distance)
+        assert not phrase or likelihood < s.min_likelihood
     utts = recognize_pcm(whisper, other)
     assert "coffee" in utts[0].text and utts[0].phrase_text == phrase and utts[0].lm_text == ""
 
@@ -248,3 +250,22 @@ def test_forced_scoring_recovers_a_name_the_free_reading_mishears(tmp_path, whis
     utts = recognize_pcm(whisper, pcm)
     assert [u.text for u in utts] == ["this is kondo"] and utts[0].lm_text
     assert utts[0].confidences["kondo"] >= whisper.settings.min_likelihood
+
+
+ESPEAK_DEFAULT_WPM = 175   # the tester's clips: espeak-ng's own speed, no silence added
+
+
+@pytest.mark.parametrize("voice, text, said", [
+    ("en-us", "How old are you?", "how old are you"),          # free reading "hello not you"
+    ("en-us+f3", "How old are you?", "how old are you"),       # free reading "hello do not you"
+    ("en-us", "The train to Boston leaves at noon.", None),    # free reading "welcome to the room"
+])
+def test_forced_scoring_keeps_no_phrase_that_leaves_part_of_the_utterance_unsaid(tmp_path, whisper, voice, text, said):
+    """Tester's report item 4: a short phrase scored well per token on part of a longer
+    utterance ("hello" on "How old are you?", "bathroom" on the train sentence decoded
+    alone) and replaced the free reading. A phrase is kept only when it is what was said."""
+    pcm = read_pcm(speak(tmp_path / "clip.wav", text, voice, wpm=ESPEAK_DEFAULT_WPM, lead_s=0.0))
+    utts = recognize_pcm(whisper, pcm)
+    assert utts
+    kept = [u.text for u in utts if u.lm_text]
+    assert all(k == said for k in kept), (kept, [u.lm_text for u in utts])

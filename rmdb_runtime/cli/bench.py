@@ -164,8 +164,8 @@ def register(sub, common) -> None:
     bs.add_argument("--whisper-phrases", type=int, default=4,
                     help="speech.whisper_phrase_candidates: phrases scored against the audio (0: off)")
     bs.add_argument("--min-likelihood", type=float, default=0.5, help="speech.whisper_min_likelihood")
-    bs.add_argument("--prior-weight", type=float, default=0.25, help="speech.whisper_prior_weight")
-    bs.add_argument("--max-phrase-distance", type=float, default=0.6, help="speech.whisper_max_phrase_distance")
+    bs.add_argument("--prior-weight", type=float, default=0.5, help="speech.whisper_prior_weight")
+    bs.add_argument("--max-phrase-distance", type=float, default=0.8, help="speech.whisper_max_phrase_distance")
     bs.add_argument("--vad-window-s", type=float, default=0.3, help="speech.vad_window_s")
     bs.add_argument("--vad-ratio", type=float, default=0.9, help="speech.vad_ratio")
     bs.add_argument("--vad-mode", type=int, default=1, help="speech.vad_mode")

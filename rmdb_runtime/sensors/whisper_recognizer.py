@@ -80,8 +80,8 @@ class WhisperSettings:
     min_speech_prob: float = 0.4      # a window Whisper thinks holds no speech gives no words
     phrase_candidates: int = 4        # the rules' phrases scored against the audio per utterance (0: off)
     min_likelihood: float = 0.5       # a scored phrase replaces the free reading at this relative likelihood
-    prior_weight: float = 0.25        # how much of a text's score given silence is discounted (phrase_scoring.choose)
-    max_phrase_distance: float = 0.6  # only phrases this close in sound to the free reading are scored (1: all)
+    prior_weight: float = 0.5         # how much of a text's score given silence is discounted (phrase_scoring.choose)
+    max_phrase_distance: float = 0.8  # only phrases this close in sound to the whole free reading are scored (1: all)
 
     def __post_init__(self):
         if self.prompt not in PROMPTS:
