@@ -52,7 +52,10 @@ def resolve_params(g: Gesture, info: dict, speaker: Person | None) -> dict:
                 out["phi"], out["theta"] = location_to_angle(speaker.position_m)
         elif (isinstance(value, str) and value == SPEAKER) or \
                 (isinstance(value, (tuple, list)) and len(value) == 3):
-            pos = speaker.position_m if isinstance(value, str) else value
+            if isinstance(value, str):   # no speaker seen (no camera): the gesture's defaults
+                pos = speaker.position_m if speaker is not None else None
+            else:
+                pos = value
             if pos is None:
                 continue
             out.update(zip(("x", "y", "z"), (float(v) for v in pos)))
